@@ -1,0 +1,1 @@
+"""labeltool benchmarks (`make bench`): each ``bench_*.py`` module exposes ``run() -> list[Row]``."""

@@ -1,0 +1,138 @@
+"""``labeltool ingest``: videos (+ JIGSAWS kinematics and meta) into the store.
+
+Per video, all or nothing: everything is checked and decoded first (outside any database
+transaction, so editors are never blocked by a long decode), then written in one
+transaction. A bad video is reported and skipped; the others continue.
+
+Kinematics alignment rule: JIGSAWS records one kinematics row per native video frame, so
+stored frame ``i`` (source frame ``s = i * step``) takes row ``s``. When the file has more
+rows than the video has frames, the extra trailing rows are ignored; when it has fewer,
+the last stored frames get no kinematics row. Either way the mismatch is recorded on the
+video (``kinematics_note``) and reported. A mismatch above :data:`MAX_ROW_MISMATCH` of the
+frame count means the file belongs to another video and is an error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from labeltool.ingest.jigsaws import InputError, VideoSource, discover, load_kinematics
+from labeltool.ingest.video import (
+    count_decodable,
+    downsample_step,
+    encode_jpeg,
+    file_sha256,
+    iter_frames,
+    probe,
+)
+from labeltool.store import Store, StoreError
+from labeltool.store.videos import NewFrame, NewVideo, insert_video, video_by_hash
+
+MAX_ROW_MISMATCH = 0.10
+TRUNCATION_TOLERANCE = 2  # frames the container may over-report
+
+
+@dataclass
+class IngestOptions:
+    size_wh: tuple[int, int] | None = (640, 480)
+    fps: float | None = 15.0
+    progress: bool = False
+
+
+@dataclass
+class IngestSummary:
+    added: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)  # already in the store
+    failed: dict[str, str] = field(default_factory=dict)  # name -> error
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    def lines(self) -> list[str]:
+        out = [f"added {len(self.added)}, already present {len(self.skipped)}, failed {len(self.failed)}"]
+        out += [f"warning: {w}" for w in self.warnings]
+        out += [f"error: {msg}" for msg in self.failed.values()]
+        return out
+
+
+def align_kinematics(n_native: int, n_rows: int, source: str) -> str | None:
+    """Check a row count against the frame count; return a note on a tolerated mismatch."""
+    if n_rows == n_native:
+        return None
+    if abs(n_rows - n_native) > MAX_ROW_MISMATCH * n_native:
+        raise InputError(
+            f"{source}: {n_rows} kinematics rows for a video of {n_native} frames; "
+            "that is not this video's kinematics file"
+        )
+    if n_rows > n_native:
+        return f"{n_rows - n_native} trailing kinematics rows beyond the last video frame ignored"
+    return f"kinematics end {n_native - n_rows} frames before the video; those frames have no row"
+
+
+def prepare_video(
+    source: VideoSource, options: IngestOptions, *, content_hash: str, bar: tqdm | None = None
+) -> NewVideo:
+    """Check and decode one video (no database access)."""
+    if source.meta_error:
+        raise InputError(source.meta_error)
+    info = probe(source.path)
+    kinematics = load_kinematics(source.kinematics_path) if source.kinematics_path else None
+    decodable = count_decodable(source.path)
+    if decodable == 0:
+        raise InputError(f"{source.path}: the video has no decodable frames")
+    if info.frame_count and decodable < info.frame_count - TRUNCATION_TOLERANCE:
+        raise InputError(
+            f"{source.path}: truncated or corrupt, the header says {info.frame_count} frames "
+            f"but only {decodable} decode; re-export the video"
+        )
+    note = align_kinematics(decodable, kinematics.shape[0], str(source.kinematics_path)) if kinematics is not None else None
+    step = downsample_step(info.fps, options.fps)
+    if bar is not None:
+        bar.reset(total=decodable)
+    size_wh = tuple(options.size_wh) if options.size_wh else info.size_wh
+    frames: list[NewFrame] = []
+    on_frame = bar.update if bar is not None else None
+    for i, (src, bgr) in enumerate(iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame)):
+        row = src if kinematics is not None and src < kinematics.shape[0] else None
+        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=encode_jpeg(bgr), kinematics_row=row))
+    meta = source.meta
+    return NewVideo(
+        name=source.name, source_path=str(source.path.resolve()), content_hash=content_hash,
+        native_fps=info.fps, stored_fps=info.fps / step, native_size_wh=info.size_wh, size_wh=size_wh,
+        native_frame_count=decodable, frames=frames, task=source.task, trial=source.trial,
+        surgeon=source.surgeon, skill_level=meta.skill_level if meta else None,
+        grs_total=meta.grs_total if meta else None, grs_scores=meta.grs_scores if meta else None,
+        kinematics=kinematics, kinematics_note=note,
+    )
+
+
+def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) -> IngestSummary:
+    """Ingest every video found under ``root``; returns what happened to each."""
+    options = options or IngestOptions()
+    sources, errors = discover(Path(root))
+    summary = IngestSummary(warnings=list(errors))
+    if not sources:
+        raise InputError(f"{root}: no videos found (expected video/*.avi or a folder of videos)")
+    videos_bar = tqdm(sources, desc="ingest", unit="video", disable=not options.progress)
+    for source in videos_bar:
+        videos_bar.set_postfix_str(source.name)
+        try:
+            digest = file_sha256(source.path)
+            existing = store.read(lambda s: video_by_hash(s, digest))
+            if existing is not None:
+                summary.skipped.append(source.name)
+                continue
+            with tqdm(desc=source.name, unit="frame", leave=False, disable=not options.progress) as bar:
+                new = prepare_video(source, options, content_hash=digest, bar=bar)
+            store.write(lambda s: insert_video(s, new))
+            if new.kinematics_note:
+                summary.warnings.append(f"{source.name}: {new.kinematics_note}")
+            summary.added.append(source.name)
+        except (InputError, StoreError, OSError) as exc:
+            summary.failed[source.name] = str(exc)
+    return summary

@@ -1,0 +1,187 @@
+"""The one label record every labeltool package passes around.
+
+A :class:`LabelRecord` is one tool (left or right) in one frame: its mask as COCO compressed
+RLE, the box and area derived from that mask, the tooltip pixel, visibility, a score, where
+it came from (a proposer run or a person) and its curation status. Proposers produce it,
+the store persists it, the UI edits it, the sampler and dashboard read its flags, exporters
+and the 3D evaluation consume it. It validates itself once, on construction, so nothing
+downstream re-checks shapes.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from labeltool.masks import RLE, mask_to_rle, rle_area, rle_to_mask, rle_to_xyxy
+
+TOOLS: tuple[str, str] = ("left", "right")
+
+
+class LabelStatus(str, enum.Enum):
+    """Curation status. Everything but ``proposed`` is a human decision."""
+
+    PROPOSED = "proposed"    # machine output, nobody has looked at it
+    CORRECTED = "corrected"  # a person changed the mask or tip
+    ACCEPTED = "accepted"    # a person confirmed it (possibly after correcting)
+    REJECTED = "rejected"    # a person says the label is wrong and unusable
+    ABSENT = "absent"        # a person says the tool is not in the frame
+
+    @property
+    def is_human(self) -> bool:
+        return self is not LabelStatus.PROPOSED
+
+
+HUMAN_STATUSES = frozenset(s for s in LabelStatus if s.is_human)
+
+
+def _check_tool(tool: str) -> str:
+    if tool not in TOOLS:
+        raise ValueError(f"tool must be one of {TOOLS}, got {tool!r}")
+    return tool
+
+
+@dataclass(frozen=True)
+class LabelRecord:
+    """One tool's label in one frame.
+
+    Attributes:
+        tool: ``"left"`` or ``"right"`` (the PSM it belongs to).
+        rle: COCO compressed RLE of the ``(H, W)`` mask, ``{"size": [H, W], "counts": str}``.
+        tip_xy: tooltip pixel ``(x, y)`` in the stored frame, or ``None`` when unknown.
+        visible: whether the tool (its tip) is visible in the frame.
+        score: proposer confidence in ``[0, 1]``; ``None`` for human labels.
+        status: curation status.
+        source: proposer name (``"classical"``, ``"florence-sam2"``, ...) or ``"human"``.
+        run_id: the proposer run that produced it, if any.
+        author: user name of the last human editor, if any.
+        flags: per-frame signals (``tool_missing``, ``iou_prev``, ``tip_jump_px``, ...).
+        version: optimistic-concurrency counter of the stored label (0 = not stored yet).
+        frame_id / video_id / frame_index: where it lives, when known.
+    """
+
+    tool: str
+    rle: RLE
+    tip_xy: tuple[float, float] | None = None
+    visible: bool = True
+    score: float | None = None
+    status: LabelStatus = LabelStatus.PROPOSED
+    source: str = "human"
+    run_id: int | None = None
+    author: str | None = None
+    flags: dict[str, Any] = field(default_factory=dict)
+    version: int = 0
+    frame_id: int | None = None
+    video_id: int | None = None
+    frame_index: int | None = None
+    label_id: int | None = None
+
+    def __post_init__(self) -> None:
+        _check_tool(self.tool)
+        if not isinstance(self.rle, dict) or "size" not in self.rle or "counts" not in self.rle:
+            raise ValueError("rle must be a COCO RLE dict with 'size' and 'counts'")
+        if not isinstance(self.rle["counts"], str):
+            raise ValueError("rle counts must be a str (compressed RLE); use mask_to_rle()")
+        h, w = self.size_hw
+        if h <= 0 or w <= 0:
+            raise ValueError(f"rle size must be positive, got {self.rle['size']}")
+        if not isinstance(self.status, LabelStatus):
+            object.__setattr__(self, "status", LabelStatus(self.status))
+        if self.tip_xy is not None:
+            x, y = (float(v) for v in self.tip_xy)
+            if not (np.isfinite(x) and np.isfinite(y)):
+                raise ValueError(f"tip_xy must be finite, got {self.tip_xy}")
+            if not (0 <= x < w and 0 <= y < h):
+                raise ValueError(
+                    f"tip_xy {self.tip_xy} is outside the {w}x{h} frame; "
+                    "clip it to the frame or pass tip_xy=None"
+                )
+            object.__setattr__(self, "tip_xy", (x, y))
+        if self.score is not None:
+            s = float(self.score)
+            if not (0.0 <= s <= 1.0) or not np.isfinite(s):
+                raise ValueError(f"score must lie in [0, 1], got {self.score}")
+            object.__setattr__(self, "score", s)
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def from_mask(cls, mask: np.ndarray, *, tool: str, **kwargs: Any) -> "LabelRecord":
+        """Build from a ``(H, W)`` bool/uint8 mask; box and area follow from the mask."""
+        return cls(tool=tool, rle=mask_to_rle(mask), **kwargs)
+
+    @classmethod
+    def absent(cls, *, tool: str, size_hw: tuple[int, int], **kwargs: Any) -> "LabelRecord":
+        """A label for a tool that is not in the frame (empty mask, no tip)."""
+        kwargs.setdefault("visible", False)
+        return cls.from_mask(np.zeros(size_hw, dtype=bool), tool=tool, tip_xy=None, **kwargs)
+
+    def with_changes(self, **changes: Any) -> "LabelRecord":
+        """A validated copy with some fields replaced (``mask=`` re-encodes the RLE)."""
+        if "mask" in changes:
+            changes["rle"] = mask_to_rle(changes.pop("mask"))
+        return replace(self, **changes)
+
+    # -- derived ------------------------------------------------------------------------
+    @property
+    def size_hw(self) -> tuple[int, int]:
+        return (int(self.rle["size"][0]), int(self.rle["size"][1]))
+
+    @property
+    def mask(self) -> np.ndarray:
+        """The ``(H, W)`` bool mask (decoded on each access)."""
+        return rle_to_mask(self.rle)
+
+    @property
+    def area(self) -> int:
+        return rle_area(self.rle)
+
+    @property
+    def bbox_xyxy(self) -> tuple[float, float, float, float] | None:
+        return rle_to_xyxy(self.rle)
+
+    @property
+    def is_empty(self) -> bool:
+        return self.area == 0
+
+    @property
+    def tip_in_mask(self) -> bool | None:
+        """Whether the tip pixel lies on the mask (``None`` without a tip)."""
+        if self.tip_xy is None:
+            return None
+        x, y = int(self.tip_xy[0]), int(self.tip_xy[1])
+        return bool(self.mask[y, x])
+
+    def to_payload(self) -> dict[str, Any]:
+        """JSON-safe snapshot of the label content (used in the revision history)."""
+        return {
+            "tool": self.tool,
+            "rle": {"size": list(self.size_hw), "counts": self.rle["counts"]},
+            "tip_xy": list(self.tip_xy) if self.tip_xy is not None else None,
+            "visible": self.visible,
+            "score": self.score,
+            "status": self.status.value,
+            "source": self.source,
+            "run_id": self.run_id,
+            "author": self.author,
+            "flags": dict(self.flags),
+        }
+
+    @classmethod
+    def from_payload(cls, payload: dict[str, Any], **kwargs: Any) -> "LabelRecord":
+        tip = payload.get("tip_xy")
+        return cls(
+            tool=payload["tool"],
+            rle=payload["rle"],
+            tip_xy=tuple(tip) if tip is not None else None,
+            visible=payload.get("visible", True),
+            score=payload.get("score"),
+            status=LabelStatus(payload.get("status", "proposed")),
+            source=payload.get("source", "human"),
+            run_id=payload.get("run_id"),
+            author=payload.get("author"),
+            flags=payload.get("flags") or {},
+            **kwargs,
+        )

@@ -1,0 +1,248 @@
+"""Label reads and writes: proposals, human edits with optimistic concurrency, history.
+
+Rules every caller relies on:
+
+- :func:`apply_proposal` stores machine output in ``proposals`` (once per run, frame and
+  tool) and only updates the current label while it is still ``proposed``; a label a human
+  touched (corrected, accepted, rejected, absent) is never replaced by a proposal.
+- :func:`save_label` is the one way a person changes a label. The caller passes the
+  ``version`` it last saw; if someone saved in between, :class:`EditConflict` is raised with
+  the current label and nothing is written.
+- Every change appends a :class:`~labeltool.store.models.Revision` with the full before and
+  after payloads, in the same transaction as the change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from labeltool.record import LabelRecord, LabelStatus
+from labeltool.store.db import StoreError
+from labeltool.store.models import Frame, Label, Proposal, Revision, User, utcnow
+
+
+class EditConflict(StoreError):
+    """Someone else saved this label since the editor loaded it."""
+
+    def __init__(self, current: LabelRecord, expected_version: int) -> None:
+        who = current.author or current.source
+        super().__init__(
+            f"this {current.tool} tool label was changed by {who} (now version "
+            f"{current.version}, you edited version {expected_version}); reload to see "
+            "their change, then edit again"
+        )
+        self.current = current
+        self.expected_version = expected_version
+
+
+def record_from_row(row: Label, *, author: str | None = None, frame: Frame | None = None) -> LabelRecord:
+    tip = (row.tip_x, row.tip_y) if row.tip_x is not None and row.tip_y is not None else None
+    return LabelRecord(
+        tool=row.tool,
+        rle={"size": [row.height, row.width], "counts": row.rle_counts},
+        tip_xy=tip,
+        visible=row.visible,
+        score=row.score,
+        status=LabelStatus(row.status),
+        source=row.source,
+        run_id=row.run_id,
+        author=author,
+        flags=dict(row.flags or {}),
+        version=row.version,
+        frame_id=row.frame_id,
+        video_id=frame.video_id if frame is not None else None,
+        frame_index=frame.index if frame is not None else None,
+        label_id=row.id,
+    )
+
+
+def _fill_row(row: Label, record: LabelRecord) -> None:
+    h, w = record.size_hw
+    box = record.bbox_xyxy
+    row.rle_counts = record.rle["counts"]
+    row.height, row.width = h, w
+    row.bbox_x0, row.bbox_y0, row.bbox_x1, row.bbox_y1 = box if box else (None,) * 4
+    row.area = record.area
+    row.tip_x, row.tip_y = record.tip_xy if record.tip_xy is not None else (None, None)
+    row.visible = record.visible
+    row.score = record.score
+    row.status = record.status.value
+    row.source = record.source
+    row.run_id = record.run_id
+    row.flags = dict(record.flags)
+    row.updated_at = utcnow()
+
+
+def _check_frame_size(session: Session, frame_id: int, record: LabelRecord) -> Frame:
+    frame = session.get(Frame, frame_id)
+    if frame is None:
+        raise StoreError(f"frame {frame_id} does not exist in this store")
+    video = frame.video
+    if record.size_hw != (video.height, video.width):
+        raise StoreError(
+            f"mask is {record.size_hw[1]}x{record.size_hw[0]} but frames of {video.name} are "
+            f"{video.width}x{video.height}; resize the mask to the frame size"
+        )
+    return frame
+
+
+def _author_name(session: Session, user_id: int | None) -> str | None:
+    if user_id is None:
+        return None
+    user = session.get(User, user_id)
+    return user.name if user else None
+
+
+def get_label_row(session: Session, frame_id: int, tool: str, lane: int = 0) -> Label | None:
+    return session.scalar(
+        select(Label).where(Label.frame_id == frame_id, Label.tool == tool, Label.lane == lane)
+    )
+
+
+def get_label(session: Session, frame_id: int, tool: str, lane: int = 0) -> LabelRecord | None:
+    row = get_label_row(session, frame_id, tool, lane)
+    if row is None:
+        return None
+    return record_from_row(row, author=_author_name(session, row.author_id), frame=session.get(Frame, frame_id))
+
+
+def labels_for_frames(
+    session: Session, frame_ids: Iterable[int], lane: int = 0
+) -> dict[tuple[int, str], LabelRecord]:
+    """Current labels keyed by ``(frame_id, tool)``."""
+    ids = list(frame_ids)
+    if not ids:
+        return {}
+    names = {u.id: u.name for u in session.scalars(select(User))}
+    rows = session.execute(
+        select(Label, Frame).join(Frame, Frame.id == Label.frame_id)
+        .where(Label.frame_id.in_(ids), Label.lane == lane)
+    ).all()
+    return {
+        (row.frame_id, row.tool): record_from_row(row, author=names.get(row.author_id), frame=frame)
+        for row, frame in rows
+    }
+
+
+def _append_revision(
+    session: Session,
+    row: Label,
+    *,
+    action: str,
+    user_id: int | None,
+    before: dict[str, Any] | None,
+    after: dict[str, Any],
+) -> None:
+    session.add(
+        Revision(
+            label_id=row.id, version=row.version, user_id=user_id, action=action,
+            before=before, after=after, created_at=utcnow(),
+        )
+    )
+
+
+def apply_proposal(
+    session: Session, record: LabelRecord, *, frame_id: int, run_id: int, lane: int = 0
+) -> str:
+    """Store a proposal; returns ``"new"``, ``"replaced"``, ``"kept-human"`` or ``"duplicate"``."""
+    _check_frame_size(session, frame_id, record)
+    record = record.with_changes(run_id=run_id, status=LabelStatus.PROPOSED)
+    exists = session.scalar(
+        select(Proposal.id).where(
+            Proposal.run_id == run_id, Proposal.frame_id == frame_id, Proposal.tool == record.tool
+        )
+    )
+    if exists is not None:
+        return "duplicate"
+    session.add(
+        Proposal(
+            run_id=run_id, frame_id=frame_id, tool=record.tool, payload=record.to_payload(),
+            area=record.area, score=record.score,
+        )
+    )
+    row = get_label_row(session, frame_id, record.tool, lane)
+    if row is None:
+        row = Label(frame_id=frame_id, tool=record.tool, lane=lane, version=1, created_at=utcnow())
+        _fill_row(row, record)
+        session.add(row)
+        session.flush()
+        _append_revision(session, row, action="propose", user_id=None, before=None, after=record.to_payload())
+        return "new"
+    if LabelStatus(row.status).is_human:
+        return "kept-human"
+    before = record_from_row(row).to_payload()
+    _fill_row(row, record)
+    row.author_id = None
+    row.version += 1
+    session.flush()
+    _append_revision(session, row, action="propose", user_id=None, before=before, after=record.to_payload())
+    return "replaced"
+
+
+def save_label(
+    session: Session,
+    record: LabelRecord,
+    *,
+    frame_id: int,
+    expected_version: int,
+    user_id: int | None,
+    action: str = "edit",
+    lane: int = 0,
+) -> LabelRecord:
+    """Save a person's change of one label, refusing it if the label moved on.
+
+    ``expected_version`` is the version the editor loaded (0 when no label existed).
+    Raises :class:`EditConflict` (nothing written) when the stored version differs.
+    """
+    frame = _check_frame_size(session, frame_id, record)
+    author = _author_name(session, user_id)
+    record = record.with_changes(author=author)
+    row = get_label_row(session, frame_id, record.tool, lane)
+    if row is None:
+        if expected_version != 0:
+            raise StoreError(f"label {record.tool} of frame {frame_id} does not exist; reload")
+        row = Label(frame_id=frame_id, tool=record.tool, lane=lane, version=1, created_at=utcnow())
+        _fill_row(row, record)
+        row.author_id = user_id
+        session.add(row)
+        session.flush()
+        _append_revision(session, row, action=action, user_id=user_id, before=None, after=record.to_payload())
+        return record_from_row(row, author=author, frame=frame)
+    before = record_from_row(row, author=_author_name(session, row.author_id)).to_payload()
+    # Compare-and-set in SQL so two transactions can never both pass the check.
+    result = session.execute(
+        update(Label)
+        .where(Label.id == row.id, Label.version == expected_version)
+        .values(version=Label.version + 1)
+        .execution_options(synchronize_session=False)
+    )
+    if result.rowcount != 1:
+        session.refresh(row)
+        current = record_from_row(row, author=_author_name(session, row.author_id), frame=frame)
+        raise EditConflict(current, expected_version)
+    session.refresh(row)
+    _fill_row(row, record)
+    row.author_id = user_id
+    session.flush()
+    _append_revision(session, row, action=action, user_id=user_id, before=before, after=record.to_payload())
+    return record_from_row(row, author=author, frame=frame)
+
+
+def revisions_for(session: Session, label_id: int) -> list[Revision]:
+    return list(
+        session.scalars(select(Revision).where(Revision.label_id == label_id).order_by(Revision.version))
+    )
+
+
+def proposals_for(session: Session, frame_id: int, tool: str | None = None) -> list[LabelRecord]:
+    """Every proposal stored for a frame (all runs), oldest first."""
+    q = select(Proposal).where(Proposal.frame_id == frame_id).order_by(Proposal.id)
+    if tool is not None:
+        q = q.where(Proposal.tool == tool)
+    return [
+        LabelRecord.from_payload(p.payload, frame_id=p.frame_id) for p in session.scalars(q)
+    ]

@@ -1,0 +1,89 @@
+"""Users, roles and password hashing (scrypt, a standard memory-hard KDF from hashlib)."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import hmac
+import secrets
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from labeltool.store.db import StoreError
+from labeltool.store.models import ROLES, User
+
+_SCRYPT_N, _SCRYPT_R, _SCRYPT_P = 2**14, 8, 1
+MIN_PASSWORD_LENGTH = 8
+
+
+class UnknownUser(StoreError):
+    pass
+
+
+def hash_password(password: str) -> str:
+    """``scrypt$N$r$p$salt$hash`` with a random 16-byte salt (base64 fields)."""
+    salt = secrets.token_bytes(16)
+    digest = hashlib.scrypt(
+        password.encode("utf-8"), salt=salt, n=_SCRYPT_N, r=_SCRYPT_R, p=_SCRYPT_P, dklen=32
+    )
+    b64 = lambda b: base64.b64encode(b).decode("ascii")  # noqa: E731
+    return f"scrypt${_SCRYPT_N}${_SCRYPT_R}${_SCRYPT_P}${b64(salt)}${b64(digest)}"
+
+
+def verify_password(password: str, encoded: str) -> bool:
+    try:
+        scheme, n, r, p, salt_b64, hash_b64 = encoded.split("$")
+    except ValueError:
+        return False
+    if scheme != "scrypt":
+        return False
+    expected = base64.b64decode(hash_b64)
+    digest = hashlib.scrypt(
+        password.encode("utf-8"),
+        salt=base64.b64decode(salt_b64),
+        n=int(n),
+        r=int(r),
+        p=int(p),
+        dklen=len(expected),
+    )
+    return hmac.compare_digest(digest, expected)
+
+
+def validate_user_name(name: str) -> str:
+    name = name.strip()
+    if not name or len(name) > 64:
+        raise StoreError("user name must be 1 to 64 characters")
+    if any(c.isspace() for c in name) or any(ord(c) < 32 for c in name):
+        raise StoreError(f"user name {name!r} must not contain spaces or control characters")
+    return name
+
+
+def add_user(session: Session, name: str, role: str, password: str) -> User:
+    name = validate_user_name(name)
+    if role not in ROLES:
+        raise StoreError(f"unknown role {role!r}; choose one of {', '.join(ROLES)}")
+    if len(password) < MIN_PASSWORD_LENGTH:
+        raise StoreError(f"password must have at least {MIN_PASSWORD_LENGTH} characters")
+    if session.scalar(select(User).where(User.name == name)) is not None:
+        raise StoreError(f"user {name!r} already exists; pick another name")
+    user = User(name=name, role=role, password_hash=hash_password(password))
+    session.add(user)
+    session.flush()
+    return user
+
+
+def get_user(session: Session, name: str) -> User:
+    user = session.scalar(select(User).where(User.name == name))
+    if user is None or not user.active:
+        raise UnknownUser(f"unknown user {name!r}; add it with: labeltool users add {name} --role ROLE")
+    return user
+
+
+def authenticate(session: Session, name: str, password: str) -> User | None:
+    """The user when the password matches, else ``None`` (timing-safe compare)."""
+    user = session.scalar(select(User).where(User.name == name, User.active.is_(True)))
+    if user is None:
+        hash_password(password)  # spend the same time as a real check
+        return None
+    return user if verify_password(password, user.password_hash) else None

@@ -1,0 +1,198 @@
+"""Videos, frames, frame images and kinematics: inserts and fast reads."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from labeltool.store.db import StoreError
+from labeltool.store.models import Frame, FrameImage, Kinematics, Label, Video
+
+PSM_LEFT, PSM_RIGHT = 38, 57  # 0-based first column of each PSM group (JIGSAWS 39 / 58)
+
+
+@dataclass
+class NewFrame:
+    """One decoded frame ready to store: indices, time and the encoded JPEG."""
+
+    index: int
+    source_index: int
+    timestamp_s: float
+    jpeg: bytes
+    kinematics_row: int | None = None
+
+
+@dataclass
+class NewVideo:
+    """Everything ingest learned about a video, inserted in one transaction."""
+
+    name: str
+    source_path: str
+    content_hash: str
+    native_fps: float
+    stored_fps: float
+    native_size_wh: tuple[int, int]
+    size_wh: tuple[int, int]
+    native_frame_count: int
+    frames: list[NewFrame]
+    task: str | None = None
+    trial: str | None = None
+    surgeon: str | None = None
+    skill_level: str | None = None
+    grs_total: float | None = None
+    grs_scores: list[int] | None = None
+    kinematics: np.ndarray | None = None  # (rows, 76) float64
+    kinematics_note: str | None = None
+    camera: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def kinematics_row_to_model(frame_id: int, source_row: int, values: np.ndarray) -> Kinematics:
+    v = [float(x) for x in values]
+    left, right = v[PSM_LEFT:PSM_LEFT + 19], v[PSM_RIGHT:PSM_RIGHT + 19]
+    return Kinematics(
+        frame_id=frame_id, source_row=source_row,
+        psm_left_x=left[0], psm_left_y=left[1], psm_left_z=left[2],
+        psm_left_rot=left[3:12], psm_left_gripper=left[18],
+        psm_right_x=right[0], psm_right_y=right[1], psm_right_z=right[2],
+        psm_right_rot=right[3:12], psm_right_gripper=right[18],
+        values=v,
+    )
+
+
+def video_by_hash(session: Session, content_hash: str) -> Video | None:
+    return session.scalar(select(Video).where(Video.content_hash == content_hash))
+
+
+def video_by_name(session: Session, name: str) -> Video | None:
+    return session.scalar(select(Video).where(Video.name == name))
+
+
+def insert_video(session: Session, new: NewVideo) -> Video:
+    """Insert a video with all its frames, images and kinematics (caller owns the transaction)."""
+    if video_by_name(session, new.name) is not None:
+        raise StoreError(
+            f"a different video named {new.name} is already in the store; "
+            "rename the file or remove the old video first"
+        )
+    video = Video(
+        name=new.name, source_path=new.source_path, content_hash=new.content_hash,
+        task=new.task, trial=new.trial, surgeon=new.surgeon, skill_level=new.skill_level,
+        grs_total=new.grs_total, grs_scores=new.grs_scores,
+        native_fps=new.native_fps, stored_fps=new.stored_fps,
+        native_width=new.native_size_wh[0], native_height=new.native_size_wh[1],
+        width=new.size_wh[0], height=new.size_wh[1],
+        native_frame_count=new.native_frame_count, frame_count=len(new.frames),
+        kinematics_rows=None if new.kinematics is None else int(new.kinematics.shape[0]),
+        kinematics_note=new.kinematics_note, camera=new.camera,
+    )
+    session.add(video)
+    session.flush()
+    frames = [
+        Frame(video_id=video.id, index=f.index, source_index=f.source_index, timestamp_s=f.timestamp_s)
+        for f in new.frames
+    ]
+    session.add_all(frames)
+    session.flush()
+    session.add_all(FrameImage(frame_id=fr.id, jpeg=f.jpeg) for fr, f in zip(frames, new.frames))
+    if new.kinematics is not None:
+        session.add_all(
+            kinematics_row_to_model(fr.id, f.kinematics_row, new.kinematics[f.kinematics_row])
+            for fr, f in zip(frames, new.frames)
+            if f.kinematics_row is not None
+        )
+    session.flush()
+    return video
+
+
+def list_videos(session: Session) -> list[Video]:
+    return list(session.scalars(select(Video).order_by(Video.name)))
+
+
+def get_video(session: Session, video: int | str) -> Video:
+    row = session.get(Video, video) if isinstance(video, int) else video_by_name(session, video)
+    if row is None:
+        raise StoreError(f"no video {video!r} in the store; see `labeltool status` for names")
+    return row
+
+
+def get_frame(session: Session, video_id: int, index: int) -> Frame:
+    frame = session.scalar(select(Frame).where(Frame.video_id == video_id, Frame.index == index))
+    if frame is None:
+        video = session.get(Video, video_id)
+        count = video.frame_count if video else 0
+        raise StoreError(f"frame {index} does not exist (the video has frames 0..{count - 1})")
+    return frame
+
+
+def frame_jpeg(session: Session, frame_id: int) -> bytes:
+    jpeg = session.scalar(select(FrameImage.jpeg).where(FrameImage.frame_id == frame_id))
+    if jpeg is None:
+        raise StoreError(f"frame {frame_id} has no stored image")
+    return jpeg
+
+
+def decode_jpeg_rgb(jpeg: bytes) -> np.ndarray:
+    """JPEG bytes → ``(H, W, 3)`` uint8 RGB."""
+    bgr = cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise StoreError("stored frame image is not a readable JPEG")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def frame_rgb(session: Session, frame_id: int) -> np.ndarray:
+    return decode_jpeg_rgb(frame_jpeg(session, frame_id))
+
+
+def kinematics_for_video(session: Session, video_id: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(frame_indices (N,), psm_xyz (N, 2, 3))`` for frames with a kinematics row."""
+    rows = session.execute(
+        select(Frame.index, Kinematics)
+        .join(Kinematics, Kinematics.frame_id == Frame.id)
+        .where(Frame.video_id == video_id)
+        .order_by(Frame.index)
+    ).all()
+    idx = np.array([r[0] for r in rows], dtype=np.int64)
+    xyz = np.array(
+        [
+            [[k.psm_left_x, k.psm_left_y, k.psm_left_z], [k.psm_right_x, k.psm_right_y, k.psm_right_z]]
+            for _, k in rows
+        ],
+        dtype=np.float64,
+    ).reshape(-1, 2, 3)
+    return idx, xyz
+
+
+def status_summary(session: Session) -> dict[str, Any]:
+    """Counts for ``labeltool status``: videos, frames and labels per status."""
+    per_status = dict(
+        session.execute(select(Label.status, func.count()).where(Label.lane == 0).group_by(Label.status)).all()
+    )
+    videos = []
+    for v in list_videos(session):
+        counts = dict(
+            session.execute(
+                select(Label.status, func.count())
+                .join(Frame, Frame.id == Label.frame_id)
+                .where(Frame.video_id == v.id, Label.lane == 0)
+                .group_by(Label.status)
+            ).all()
+        )
+        videos.append(
+            {
+                "name": v.name, "frames": v.frame_count, "skill": v.skill_level,
+                "surgeon": v.surgeon, "split": v.split, "labels": counts,
+                "fps": v.stored_fps, "size_wh": [v.width, v.height],
+            }
+        )
+    return {
+        "videos": len(videos),
+        "frames": int(session.scalar(select(func.count()).select_from(Frame)) or 0),
+        "labels": {k: int(c) for k, c in per_status.items()},
+        "per_video": videos,
+    }

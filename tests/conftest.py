@@ -1,0 +1,69 @@
+"""Shared fixtures: real SQLite files in tmp_path, a generated synthetic JIGSAWS dataset."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+os.environ.setdefault("YOLO_OFFLINE", "1")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+from labeltool.store import Store  # noqa: E402
+
+SYNTH_SEED = 11  # a seed no proposer was tuned on
+
+
+@pytest.fixture
+def db_url(tmp_path: Path) -> str:
+    return f"sqlite:///{tmp_path / 'store.db'}"
+
+
+@pytest.fixture
+def store(db_url: str):
+    s = Store.open(db_url)
+    yield s
+    s.close()
+
+
+@pytest.fixture(scope="session")
+def synth_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Three 2-second synthetic JIGSAWS videos with ground truth (generated once)."""
+    from labeltool.synth import generate_dataset
+
+    out = tmp_path_factory.mktemp("synth")
+    generate_dataset(out, n_videos=3, seed=SYNTH_SEED, duration_s=2.0)
+    return out
+
+
+@pytest.fixture(scope="session")
+def ingested_db(tmp_path_factory: pytest.TempPathFactory, synth_dir: Path) -> Path:
+    """A store file with the synthetic dataset ingested; copy it before writing to it."""
+    from labeltool.ingest import ingest_path
+
+    path = tmp_path_factory.mktemp("ingested") / "store.db"
+    s = Store.open(f"sqlite:///{path}")
+    summary = ingest_path(s, synth_dir)
+    assert summary.ok, summary.failed
+    s.close()
+    return path
+
+
+@pytest.fixture
+def ingested_store(ingested_db: Path, tmp_path: Path):
+    """A private writable copy of the ingested store."""
+    import sqlite3
+
+    dst = tmp_path / "ingested.db"
+    src = sqlite3.connect(ingested_db)
+    out = sqlite3.connect(dst)
+    src.backup(out)
+    src.close()
+    out.close()
+    s = Store.open(f"sqlite:///{dst}")
+    yield s
+    s.close()
