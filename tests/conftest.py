@@ -23,6 +23,31 @@ def db_url(tmp_path: Path) -> str:
     return f"sqlite:///{tmp_path / 'store.db'}"
 
 
+@pytest.fixture(scope="session")
+def pg_server():
+    """A private PostgreSQL server for the session (see tests/pg.py)."""
+    from tests.pg import PostgresServer
+
+    server = PostgresServer()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def any_db_url(request, tmp_path: Path) -> str:
+    """The same test on an SQLite file and on a fresh PostgreSQL database."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'store.db'}"
+    return request.getfixturevalue("pg_server").new_database()
+
+
+@pytest.fixture
+def any_store(any_db_url: str):
+    s = Store.open(any_db_url)
+    yield s
+    s.close()
+
+
 @pytest.fixture
 def store(db_url: str):
     s = Store.open(db_url)

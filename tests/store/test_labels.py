@@ -18,7 +18,8 @@ H, W = 48, 64
 
 
 @pytest.fixture
-def frame_store(store):
+def frame_store(any_store):
+    store = any_store
     jpeg = encode_jpeg(np.full((H, W, 3), 128, np.uint8))
     new = NewVideo(
         name="Suturing_B001", source_path="/x.avi", content_hash="h" * 64, native_fps=30, stored_fps=15,

@@ -12,7 +12,8 @@ from labeltool.store.db import create_store_engine, current_revision
 from labeltool.store.models import Base
 
 
-def test_models_and_migrations_agree(store: Store):
+def test_models_and_migrations_agree(any_store: Store):
+    store = any_store
     with store.engine.connect() as conn:
         ctx = MigrationContext.configure(conn, opts={"compare_type": True})
         diff = compare_metadata(ctx, Base.metadata)
