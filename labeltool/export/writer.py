@@ -1,0 +1,107 @@
+"""Where an export may go, and writing it all-or-nothing.
+
+- ``OUT`` must be a new folder, an empty one, or (with ``overwrite``) a previous labeltool
+  export (a folder holding our ``manifest.json``); any other non-empty folder is refused even
+  with ``overwrite``, so a typo can never delete someone's data.
+- With ``LABELTOOL_EXPORT_ROOT`` set, ``OUT`` must resolve (symlinks followed) to a folder
+  strictly inside that root, and a path with a ``..`` part is refused outright.
+- Everything is written into a hidden temporary folder next to ``OUT`` and renamed into place
+  at the end; on any error the temporary folder is removed and ``OUT`` is left as it was.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from labeltool.export.selection import ExportError
+
+ROOT_ENV = "LABELTOOL_EXPORT_ROOT"
+MANIFEST_NAME = "manifest.json"
+MANIFEST_MARK = "labeltool_export"
+
+
+def _is_previous_export(path: Path) -> bool:
+    try:
+        with open(path / MANIFEST_NAME, encoding="utf-8") as f:
+            return bool(json.load(f).get(MANIFEST_MARK))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def check_out_path(out: Path | str, *, overwrite: bool = False, root: str | None = None) -> Path:
+    """Validate ``OUT`` and return its absolute, resolved path (nothing is created)."""
+    raw = Path(out)
+    root = os.environ.get(ROOT_ENV) if root is None else root
+    if str(out).strip() == "":
+        raise ExportError("the output folder is empty; pass a folder name, e.g. exports/yolo-v1")
+    if root:
+        root_path = Path(os.path.realpath(root))
+        if not root_path.is_dir():
+            raise ExportError(f"{ROOT_ENV}={root} is not a folder; create it or unset {ROOT_ENV}")
+        if ".." in raw.parts:
+            raise ExportError(f"output path {out} contains '..'; give a folder inside {root_path} without '..'")
+        resolved = Path(os.path.realpath(raw))
+        if resolved == root_path or root_path not in resolved.parents:
+            raise ExportError(
+                f"output folder {resolved} is outside the export root {root_path} ({ROOT_ENV}); "
+                f"pick a folder inside it, e.g. {root_path / 'my-export'}"
+            )
+    if raw.is_symlink():
+        raise ExportError(f"output path {out} is a symbolic link; give the real folder instead")
+    resolved = Path(os.path.realpath(raw))
+    if resolved.exists():
+        if not resolved.is_dir():
+            raise ExportError(f"output path {resolved} is a file; pick a folder name")
+        if any(resolved.iterdir()):
+            if not overwrite:
+                raise ExportError(
+                    f"output folder {resolved} is not empty; pass --overwrite to replace a previous "
+                    "export there, or pick a new folder"
+                )
+            if not _is_previous_export(resolved):
+                raise ExportError(
+                    f"output folder {resolved} is not empty and is not a labeltool export (no "
+                    f"{MANIFEST_NAME}); refusing to replace it even with --overwrite; pick a new folder"
+                )
+    return resolved
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_dir(out: Path | str, *, overwrite: bool = False) -> Iterator[Path]:
+    """Yield a temporary folder; on success it becomes ``OUT`` (replacing an old export)."""
+    final = check_out_path(out, overwrite=overwrite)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())
+        check_out_path(final, overwrite=overwrite)  # nothing appeared there meanwhile
+        old = None
+        if final.exists() and any(final.iterdir()):
+            old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
+            os.rename(final, old / final.name)
+        elif final.exists():
+            final.rmdir()
+        try:
+            os.rename(tmp, final)
+        except OSError:
+            if old is not None:
+                os.rename(old / final.name, final)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

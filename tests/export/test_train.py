@@ -1,0 +1,47 @@
+"""A 1-epoch yolo11n-seg training on a small export runs on the CPU, fully offline."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from labeltool.export import ExportFilters, ExportOptions, export_dataset
+
+FONT = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
+SCRIPT = Path(__file__).with_name("offline_train.py")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_one_epoch_of_yolo11n_seg_trains_offline_on_the_export(labelled_store, tmp_path):
+    assert FONT.is_file(), "install fonts-dejavu-core (make sysdeps) for the ultralytics font"
+    result = export_dataset(
+        labelled_store, tmp_path / "ds", fmt="yolo",
+        filters=ExportFilters(videos=("Suturing_B001", "Suturing_D001")), options=ExportOptions(progress=False),
+    )
+    # ultralytics looks for Arial.ttf in its config dir and downloads it when missing
+    config = tmp_path / "yolo-config"
+    (config / "Ultralytics").mkdir(parents=True)
+    shutil.copy(FONT, config / "Ultralytics" / "Arial.ttf")
+    env = {**os.environ, "YOLO_OFFLINE": "1", "YOLO_CONFIG_DIR": str(config), "HF_HUB_OFFLINE": "1"}
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), str(result.out / "data.yaml"), str(tmp_path / "runs"), "160"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=280,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert report["attempts"] == [], f"ultralytics tried the network: {report['attempts']}"
+    assert report["weights"] == ["best.pt", "last.pt"]
+    for split in ("train", "val"):
+        scan = report["scans"][split]
+        expected = result.manifest["counts"]["per_split"][split]
+        assert scan["corrupt"] == 0 and scan["missing"] == 0 and scan["messages"] == []
+        assert scan["found"] == scan["total"] == expected["images"]
+        assert scan["empty"] == expected["background_images"]
+    assert "Downloading" not in proc.stderr and "font" not in proc.stderr.lower()
