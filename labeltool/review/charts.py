@@ -1,0 +1,113 @@
+"""Dashboard charts as matplotlib figures (Agg, no display), and PNG rendering.
+
+- :func:`progress_figure`: one stacked horizontal bar per video (accepted, corrected,
+  rejected, absent, to do) as a share of its expected labels;
+- :func:`correction_figure`: histograms of correction size (``1 - IoU``) and tip
+  displacement (pixels) between the first proposal and the human label;
+- :func:`throughput_figure`: frames changed per hour, one line per resident.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+SEGMENTS = (("accepted", "#2e7d32"), ("corrected", "#1565c0"), ("rejected", "#c62828"),
+            ("absent", "#757575"), ("to_do", "#e0e0e0"))
+
+
+def _figure(size_wh: tuple[float, float]):  # noqa: ANN202 - matplotlib Figure
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=size_wh, dpi=100, layout="constrained")
+
+
+def progress_figure(video_rows: Sequence[dict]):  # noqa: ANN201
+    rows = list(video_rows)
+    fig = _figure((7.0, max(1.6, 0.35 * len(rows) + 1.0)))
+    ax = fig.add_subplot()
+    names = [r["video"] for r in rows]
+    left = [0.0] * len(rows)
+    for key, colour in SEGMENTS:
+        share = [100.0 * r[key] / r["labels"] if r["labels"] else 0.0 for r in rows]
+        ax.barh(names, share, left=left, color=colour, label=key.replace("_", " "))
+        left = [a + b for a, b in zip(left, share)]
+    for i, r in enumerate(rows):
+        ax.text(101, i, f"{r['done_pct']:g}%", va="center", fontsize=8)
+    ax.set_xlim(0, 112)
+    ax.set_xlabel("% of labels (frame x tool)")
+    ax.invert_yaxis()
+    ax.legend(ncols=5, fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
+    if not rows:
+        ax.text(0.5, 0.5, "no videos to annotate yet", ha="center", transform=ax.transAxes)
+    return fig
+
+
+def correction_figure(correction_rows: Sequence[dict]):  # noqa: ANN201
+    fig = _figure((7.0, 2.8))
+    ax1, ax2 = fig.subplots(1, 2)
+    sizes = [r["correction"] for r in correction_rows]
+    tips = [r["tip_px"] for r in correction_rows if r["tip_px"] is not None]
+    ax1.hist(sizes, bins=[i / 20 for i in range(21)], color="#1565c0")
+    ax1.set_xlabel("correction size (1 - IoU)")
+    ax1.set_ylabel("labels")
+    ax2.hist(tips, bins=20 if tips else 1, color="#ef6c00")
+    ax2.set_xlabel("tip displacement (px)")
+    from matplotlib.ticker import MaxNLocator
+
+    for ax in (ax1, ax2):
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    for ax, vals in ((ax1, sizes), (ax2, tips)):
+        if not vals:
+            ax.text(0.5, 0.5, "no human labels yet", ha="center", transform=ax.transAxes)
+    return fig
+
+
+def throughput_figure(throughput_rows: Sequence[dict]):  # noqa: ANN201
+    """Grouped bars: frames changed per user in each clock hour that saw any work."""
+    from matplotlib.ticker import MaxNLocator
+
+    fig = _figure((7.0, 2.8))
+    ax = fig.add_subplot()
+    users = sorted({r["user"] for r in throughput_rows})
+    hours = sorted({r["hour"] for r in throughput_rows})
+    frames = {(r["user"], r["hour"]): r["frames"] for r in throughput_rows}
+    width = 0.8 / max(1, len(users))
+    for i, user in enumerate(users):
+        xs = [h + (i - (len(users) - 1) / 2) * width for h in range(len(hours))]
+        ax.bar(xs, [frames.get((user, h), 0) for h in hours], width=width, label=user)
+    ax.set_xticks(range(len(hours)), [h[5:] for h in hours], rotation=30, ha="right", fontsize=7)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("frames / hour")
+    if users:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no edits yet", ha="center", transform=ax.transAxes)
+    return fig
+
+
+def figure_to_png(fig: Any) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def report_figures(report: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "progress": progress_figure(report["videos"]),
+        "corrections": correction_figure(report["corrections"]),
+        "throughput": throughput_figure(report["throughput"]),
+    }
+
+
+def save_report_charts(report: dict[str, Any], out_dir: Path) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in report_figures(report).items():
+        path = out_dir / f"{name}.png"
+        path.write_bytes(figure_to_png(fig))
+        paths.append(path)
+    return paths

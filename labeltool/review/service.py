@@ -1,0 +1,205 @@
+"""The lead's report: read the store once, hand plain facts to the pure progress/quality code.
+
+:func:`build_report` returns one JSON-safe dict (what ``labeltool progress --json`` prints
+and what the dashboard shows): ``totals``, ``videos``, ``residents``, ``throughput``,
+``quality`` (per video, stratum, proposer, resident, overall), ``agreement`` (per pair,
+video, overall) and the per-label ``corrections`` / ``agreements`` rows behind them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from labeltool.review.progress import (
+    STATUS_COLUMNS, AssignmentFact, LabelFact, RevisionFact, resident_progress, throughput,
+    throughput_summary, video_progress, work_sets,
+)
+from labeltool.review.quality import (
+    COMPARED, AgreementFact, CorrectionFact, agreements_to_rows, corrections_to_rows, summarise,
+)
+from labeltool.store import Store
+from labeltool.store.models import (
+    Assignment, Frame, FrameSelection, Label, Proposal, Revision, Run, SamplingDecision, User, Video,
+)
+
+UNSAMPLED = "unsampled"
+CHUNK = 500
+
+
+def _chunks(ids: list[int]) -> Iterator[list[int]]:
+    for i in range(0, len(ids), CHUNK):
+        yield ids[i:i + CHUNK]
+
+
+def _tip(x: float | None, y: float | None) -> tuple[float, float] | None:
+    return (float(x), float(y)) if x is not None and y is not None else None
+
+
+def _rle(row: Label) -> dict[str, Any]:
+    return {"size": [row.height, row.width], "counts": row.rle_counts}
+
+
+def _strata(session: Session) -> dict[int, tuple[str, str | None]]:
+    """``video_id -> (stratum, batch)`` of the latest decision that picked it."""
+    out: dict[int, tuple[str, str | None]] = {}
+    for d in session.scalars(select(SamplingDecision).order_by(SamplingDecision.id)):
+        if d.picked:
+            out[d.video_id] = (d.stratum, d.batch)
+    return out
+
+
+def _first_proposals(session: Session, rows: list[Label]) -> dict[int, dict[str, Any]]:
+    """``label_id -> payload`` of the label's first proposal (revision, else proposals table)."""
+    out: dict[int, dict[str, Any]] = {}
+    ids = [r.id for r in rows]
+    for chunk in _chunks(ids):
+        q = (select(Revision.label_id, Revision.after)
+             .where(Revision.label_id.in_(chunk), Revision.action == "propose")
+             .order_by(Revision.label_id, Revision.version))
+        for label_id, after in session.execute(q):
+            out.setdefault(label_id, after)
+    missing = [r for r in rows if r.id not in out]
+    by_frame_tool = {(r.frame_id, r.tool): r.id for r in missing}
+    for chunk in _chunks(sorted({r.frame_id for r in missing})):
+        for p in session.scalars(select(Proposal).where(Proposal.frame_id.in_(chunk)).order_by(Proposal.id)):
+            label_id = by_frame_tool.get((p.frame_id, p.tool))
+            if label_id is not None:
+                out.setdefault(label_id, p.payload)
+    return out
+
+
+def load_facts(session: Session) -> dict[str, Any]:
+    """Everything the report needs, as plain facts (one read transaction)."""
+    videos = {v.id: v for v in session.scalars(select(Video))}
+    users = {u.id: u for u in session.scalars(select(User))}
+    name = lambda uid: users[uid].name if uid in users else None  # noqa: E731
+    frame_video, frame_index, frame_vname = {}, {}, {}
+    for fid, vid, index in session.execute(select(Frame.id, Frame.video_id, Frame.index)):
+        frame_video[fid], frame_index[fid], frame_vname[fid] = vid, index, videos[vid].name
+    labels = [
+        LabelFact(frame_vname[f], f, tool, lane, status, name(author))
+        for f, tool, lane, status, author in session.execute(
+            select(Label.frame_id, Label.tool, Label.lane, Label.status, Label.author_id)
+        )
+    ]
+    selected: dict[str, set[int]] = {}
+    for frame_id, in session.execute(select(FrameSelection.frame_id)):
+        selected.setdefault(videos[frame_video[frame_id]].name, set()).add(frame_id)
+    assignments = [
+        AssignmentFact(videos[a.video_id].name, name(a.user_id), a.lane)
+        for a in session.scalars(select(Assignment).where(Assignment.active.is_(True)))
+        if a.user_id in users
+    ]
+    assigned_ids = {v.id for v in videos.values() if v.name in {a.video for a in assignments}}
+    assigned_all: dict[str, set[int]] = {}
+    for f, vid in frame_video.items():
+        if vid in assigned_ids:
+            assigned_all.setdefault(videos[vid].name, set()).add(f)
+    revisions = [
+        RevisionFact(name(uid), videos[frame_video[f]].name, f, action, created)
+        for uid, f, action, created in session.execute(
+            select(Revision.user_id, Label.frame_id, Revision.action, Revision.created_at)
+            .join(Label, Label.id == Revision.label_id)
+            .where(Revision.user_id.is_not(None), Revision.action != "propose")
+        )
+    ]
+    strata = _strata(session)
+    stratum_of = {videos[v].name: s for v, (s, _b) in strata.items()}
+    human_rows = list(session.scalars(select(Label).where(Label.status.in_(sorted(COMPARED)))))
+    curated = [r for r in human_rows if r.lane == 0]
+    first = _first_proposals(session, curated)
+    proposers = dict(session.execute(select(Run.id, Run.proposer)).all())
+    corrections = []
+    for r in curated:
+        p = first.get(r.id)
+        if p is None:
+            continue  # drawn from scratch: there is no zero-shot label to compare with
+        tip = p.get("tip_xy")
+        vname = videos[frame_video[r.frame_id]].name
+        corrections.append(CorrectionFact(
+            video=vname, stratum=stratum_of.get(vname, UNSAMPLED),
+            proposer=proposers.get(p.get("run_id")) or p.get("source") or "?", resident=name(r.author_id),
+            frame_id=r.frame_id, frame_index=frame_index[r.frame_id], tool=r.tool, status=r.status,
+            proposal_rle=p["rle"],
+            proposal_tip_xy=tuple(tip) if tip is not None else None,
+            human_rle=_rle(r), human_tip_xy=_tip(r.tip_x, r.tip_y),
+        ))
+    lane0 = {(r.frame_id, r.tool): r for r in curated}
+    agreements = []
+    for r in human_rows:
+        other = lane0.get((r.frame_id, r.tool))
+        if r.lane != 1 or other is None or r.author_id is None or other.author_id in (None, r.author_id):
+            continue
+        agreements.append(AgreementFact(
+            video=videos[frame_video[r.frame_id]].name, frame_id=r.frame_id,
+            frame_index=frame_index[r.frame_id], tool=r.tool,
+            user_a=name(other.author_id), user_b=name(r.author_id), rle_a=_rle(other), rle_b=_rle(r),
+            tip_a_xy=_tip(other.tip_x, other.tip_y), tip_b_xy=_tip(r.tip_x, r.tip_y),
+        ))
+    return {
+        "videos": videos, "labels": labels, "selected": selected, "assigned_all": assigned_all,
+        "assignments": assignments, "revisions": revisions, "strata": stratum_of,
+        "corrections": corrections, "agreements": agreements,
+        "residents": [u.name for u in users.values() if u.role == "resident" and u.active],
+    }
+
+
+def _totals(rows: Iterable[dict]) -> dict[str, Any]:
+    rows = list(rows)
+    keys = ("frames", "labels", "to_do", *STATUS_COLUMNS)
+    out = {k: sum(r[k] for r in rows) for k in keys}
+    done = out["labels"] - out["to_do"]
+    out["videos"] = len(rows)
+    out["done_pct"] = round(100.0 * done / out["labels"], 2) if out["labels"] else 0.0
+    return out
+
+
+def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> dict[str, Any]:
+    """The report dict from :func:`load_facts` output (pure)."""
+    work = work_sets(facts["selected"], facts["assigned_all"], facts["labels"])
+    by_name = {v.name: v for v in facts["videos"].values()}
+    assigned = {}
+    for a in facts["assignments"]:
+        if a.lane == 0:
+            assigned.setdefault(a.video, []).append(a.user)
+    videos = [
+        {**row, "stratum": facts["strata"].get(row["video"], UNSAMPLED), "split": by_name[row["video"]].split,
+         "assigned": ", ".join(sorted(assigned.get(row["video"], []))) or None}
+        for row in video_progress(work, facts["labels"])
+    ]
+    hours = throughput(facts["revisions"])
+    rates = throughput_summary(hours)
+    residents = resident_progress(facts["assignments"], work, facts["labels"], users=facts["residents"], rates=rates)
+    corrections = corrections_to_rows(facts["corrections"])
+    agreements = agreements_to_rows(facts["agreements"])
+    return {
+        "generated_at": (now or datetime.now(timezone.utc)).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "totals": _totals(videos),
+        "videos": videos,
+        "residents": residents,
+        "throughput": hours,
+        "quality": {
+            "overall": summarise(corrections, None),
+            "by_video": summarise(corrections, "video"),
+            "by_stratum": summarise(corrections, "stratum"),
+            "by_proposer": summarise(corrections, "proposer"),
+            "by_resident": summarise(corrections, "resident"),
+        },
+        "agreement": {
+            "overall": summarise(agreements, None),
+            "by_pair": summarise(agreements, "pair"),
+            "by_video": summarise(agreements, "video"),
+        },
+        "corrections": corrections,
+        "agreements": agreements,
+    }
+
+
+def build_report(store: Store, *, now: datetime | None = None) -> dict[str, Any]:
+    """Read the store and build the lead's report."""
+    return facts_to_report(store.read(load_facts), now=now)

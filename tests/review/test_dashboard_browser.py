@@ -1,0 +1,156 @@
+"""The dashboard in the real server (`labeltool serve`'s app) driven by Debian's chromium.
+
+A lead logs in through the /login form, opens the Dashboard tab and sees the figures computed
+by hand in test_report.py; a resident has no Dashboard tab, and calling the dashboard's API
+with the resident's session cookie is refused on the server. Screenshots: artifacts/review/.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from labeltool.store import Store
+from tests.review.builders import PASSWORDS
+from tests.sample.builders import copy_db
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "review"
+
+
+@pytest.fixture(scope="module")
+def server(review_db: Path, tmp_path_factory: pytest.TempPathFactory):
+    from labeltool.ui.server import ServerThread
+
+    store = Store.open(f"sqlite:///{copy_db(review_db, tmp_path_factory.mktemp('live') / 'live.db')}")
+    with ServerThread(store) as srv:
+        yield srv
+    store.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        raise RuntimeError(f"{CHROMIUM} is missing: install Debian's chromium (make sysdeps)")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page_for(server, browser):
+    contexts = []
+
+    def _open(user: str):
+        ctx = browser.new_context(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
+        contexts.append(ctx)
+        page = ctx.new_page()
+        page.goto(f"{server.url}/")
+        page.wait_for_selector("#username")
+        page.fill("#username", user)
+        page.fill("#password", PASSWORDS[user])
+        page.click("#login-submit")
+        page.wait_for_selector("#lt-main-tabs", timeout=60_000)
+        page.wait_for_function("() => document.querySelector('#lt-user')?.innerText.length > 0", timeout=30_000)
+        return page
+
+    yield _open
+    for ctx in contexts:
+        ctx.close()
+
+
+def shot(page, name: str) -> None:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"{name}.png"), full_page=True)
+
+
+def cells(page, elem_id: str) -> list[list[str]]:
+    """The data rows of a gr.Dataframe as text cells (Gradio draws them as role=row / gridcell)."""
+    return page.eval_on_selector(
+        f"#{elem_id}",
+        "el => [...el.querySelectorAll('[role=row]')].map(r => [...r.querySelectorAll('[role=gridcell]')]"
+        ".map(c => c.innerText.trim())).filter(r => r.length)",
+    )
+
+
+def row_for(rows: list[list[str]], first: str) -> list[str]:
+    matches = [r for r in rows if r and r[0] == first]
+    assert matches, f"no row starting with {first!r} in {rows}"
+    return matches[0]
+
+
+def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
+    page = page_for("lea")
+    page.get_by_role("tab", name="Dashboard").click()
+    page.wait_for_function(
+        "() => /31.25% done/.test(document.querySelector('#dashboard-totals')?.innerText || '')", timeout=60_000
+    )
+    totals = page.inner_text("#dashboard-totals")
+    assert "2 videos, 16 labels: 11 to do, 1 corrected, 2 accepted, 1 rejected, 1 absent" in totals
+    assert "mean IoU 0.5786, median IoU 0.6571, mean tip displacement 2.667 px, unchanged 25.0%" in totals
+    assert "(lane 0 vs lane 1, 2 labels): mean IoU 0.875, mean tip distance 0.5 px" in totals
+    # video: stratum, split, assigned, frames, labels, to_do, corrected, accepted, rejected, absent, done_pct
+    videos = cells(page, "dashboard-videos")
+    b = row_for(videos, "Suturing_B001")
+    assert b[1] == "N/B/easy" and b[3] == "ana" and b[4:] == ["4", "8", "4", "1", "1", "1", "1", "50"]
+    assert row_for(videos, "Suturing_D001")[6:] == ["7", "0", "1", "0", "0", "12.5"]
+    residents = cells(page, "dashboard-residents")
+    assert row_for(residents, "ana")[1:] == ["2", "16", "12", "1", "1", "1", "1", "2", "1.5"]
+    assert row_for(residents, "ben")[3] == "13"
+    width = page.eval_on_selector("#dashboard-progress-chart img", "img => img.naturalWidth")
+    assert width == 700  # the rendered matplotlib chart
+    shot(page, "dashboard_lead_progress")
+    with page.expect_download() as info:
+        page.click("#dashboard-videos-csv")
+    csv_path = tmp_path / "videos.csv"
+    info.value.save_as(csv_path)
+    assert csv_path.read_text().splitlines()[1].startswith("Suturing_B001,4,8,4,1,1,1,1,50.0,N/B/easy")
+
+    page.get_by_role("tab", name="Corrections").click()
+    page.wait_for_selector("#dashboard-quality_by_proposer [role=gridcell]")
+    proposer = row_for(cells(page, "dashboard-quality_by_proposer"), "florence-sam2")
+    assert proposer[1:3] == ["1", "0.7143"] and "5" in proposer[5:7]
+    assert row_for(cells(page, "dashboard-quality_by_stratum"), "N/B/easy")[1:4] == ["3", "0.5333", "0.6"]
+    shot(page, "dashboard_lead_corrections")
+    page.get_by_role("tab", name="Agreement").click()
+    page.wait_for_selector("#dashboard-agreement_by_pair [role=gridcell]")
+    assert row_for(cells(page, "dashboard-agreement_by_pair"), "ana / ben")[1:3] == ["2", "0.875"]
+    page.get_by_role("tab", name="Throughput").click()
+    page.wait_for_selector("#dashboard-throughput [role=gridcell]")
+    assert ["ana", "2025-03-04 10:00", "2", "3"] in cells(page, "dashboard-throughput")
+    shot(page, "dashboard_lead_throughput")
+
+
+def test_resident_cannot_open_the_dashboard(page_for, server):
+    page = page_for("ana")
+    assert page.get_by_role("tab", name="Correct").count() == 1
+    assert page.get_by_role("tab", name="Dashboard").count() == 0
+    assert "31.25" not in page.inner_text("body")
+    shot(page, "dashboard_resident_no_tab")
+    # the same callback, called directly with the resident's session cookie, is refused
+    posted = page.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": []}),
+                               headers={"content-type": "application/json"})
+    assert posted.ok, posted.text()
+    event_id = posted.json()["event_id"]
+    stream = page.request.get(f"{server.url}/gradio_api/call/dashboard_refresh/{event_id}").text()
+    assert "event: error" in stream and "needs the lead role; you are logged in as ana (resident)" in stream
+    assert "31.25" not in stream
+
+
+def test_logged_out_api_call_is_refused(server, browser):
+    ctx = browser.new_context()
+    try:
+        r = ctx.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": []}),
+                             headers={"content-type": "application/json"})
+        assert r.status == 401 and "not logged in" in r.text()
+    finally:
+        ctx.close()
