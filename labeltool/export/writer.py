@@ -7,6 +7,10 @@
   strictly inside that root, and a path with a ``..`` part is refused outright.
 - Everything is written into a hidden temporary folder next to ``OUT`` and renamed into place
   at the end; on any error the temporary folder is removed and ``OUT`` is left as it was.
+- A process killed mid-export (SIGKILL, power loss) leaves only hidden ``.OUT.tmp-*`` /
+  ``.OUT.old-*`` folders, never a half-written ``OUT``; the next export towards the same
+  ``OUT`` removes those whose writer is gone, and puts back a previous export that was moved
+  aside if the kill came between the two renames.
 """
 
 from __future__ import annotations
@@ -78,19 +82,62 @@ def _umask() -> int:
     return mask
 
 
+_OWNER = ".writer-pid"
+
+
+def _writer_alive(folder: Path) -> bool:
+    try:
+        pid = int((folder / _OWNER).read_text())
+    except (OSError, ValueError):
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover_stale(final: Path) -> None:
+    """Clean up after an export of ``final`` that was killed (see the module docstring)."""
+    parent = final.parent
+    if not parent.is_dir():
+        return
+    for old in sorted(parent.glob(f".{final.name}.old-*")):
+        if _writer_alive(old):
+            continue
+        moved = old / final.name
+        if moved.is_dir() and not final.exists():
+            os.rename(moved, final)
+        shutil.rmtree(old, ignore_errors=True)
+    for tmp in parent.glob(f".{final.name}.tmp-*"):
+        if not _writer_alive(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _mark_owner(folder: Path) -> None:
+    (folder / _OWNER).write_text(str(os.getpid()))
+
+
 @contextmanager
 def atomic_dir(out: Path | str, *, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary folder; on success it becomes ``OUT`` (replacing an old export)."""
     final = check_out_path(out, overwrite=overwrite)
     final.parent.mkdir(parents=True, exist_ok=True)
+    recover_stale(final)
+    final = check_out_path(out, overwrite=overwrite)  # a restored export counts as there
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
+    _mark_owner(tmp)
     try:
         yield tmp
+        (tmp / _OWNER).unlink()
         os.chmod(tmp, 0o777 & ~_umask())
         check_out_path(final, overwrite=overwrite)  # nothing appeared there meanwhile
         old = None
         if final.exists() and any(final.iterdir()):
             old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
+            _mark_owner(old)
             os.rename(final, old / final.name)
         elif final.exists():
             final.rmdir()
