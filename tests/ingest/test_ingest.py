@@ -164,3 +164,20 @@ def test_plain_folder_and_missing_path(store, tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="no videos found"):
         ingest_path(store, tmp_path / "empty")
+
+
+def test_huge_frames_are_refused_before_decoding(store, tmp_path):
+    write_video(tmp_path / "big" / "huge.avi", 1, size_wh=(4200, 4100))
+    write_video(tmp_path / "big" / "fine.avi", 4)
+    summary = ingest_path(store, tmp_path / "big")
+    assert "exceed the" in summary.failed["huge"] and "downscale first" in summary.failed["huge"]
+    assert summary.added == ["fine"]
+
+
+def test_unicode_and_very_long_names_round_trip(store, tmp_path):
+    long_name = "Nähte_日本_" + "x" * 220
+    write_video(tmp_path / "names" / f"{long_name}.avi", 4)
+    write_video(tmp_path / "names" / "résumé case.avi", 6)
+    summary = ingest_path(store, tmp_path / "names")
+    assert summary.ok and sorted(summary.added) == sorted([long_name, "résumé case"])
+    assert store.read(lambda s: get_video(s, long_name)).frame_count == 2
