@@ -32,7 +32,12 @@ def tiny_depth_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
         initializer_range=0.2,  # wide enough that random weights give a depth map that varies
     )
     torch.manual_seed(0)
-    DepthAnythingForDepthEstimation(config).save_pretrained(out)
+    model = DepthAnythingForDepthEstimation(config)
+    with torch.no_grad():  # keep the final ReLU off its flat zero region, so depth varies everywhere
+        model.head.conv2.bias.fill_(1.0)
+        model.head.conv3.weight.abs_()
+        model.head.conv3.bias.fill_(0.5)
+    model.save_pretrained(out)
     DPTImageProcessor(
         size={"height": 56, "width": 56}, keep_aspect_ratio=True, ensure_multiple_of=14, do_rescale=True,
         do_normalize=True, image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225], resample=3,
