@@ -1,8 +1,9 @@
 """``make demo``: the main job on the embedded defaults.
 
 Generates a small synthetic JIGSAWS dataset, ingests it into a SQLite file, runs the
-weight-free proposer, samples and assigns videos to demo users, and starts the UI. Every
-step is idempotent, so running it again reuses what is there.
+weight-free ``classical`` proposer, samples videos for annotation, assigns them to demo
+residents and starts the UI. Every step is idempotent, so running it again reuses what is
+there (proposals resume, sampling and assignment are done once).
 """
 
 from __future__ import annotations
@@ -10,7 +11,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sqlalchemy import func, select
+
 from labeltool.cli import cli
+from labeltool.store import Store
+from labeltool.store.models import Assignment, SamplingDecision, User
+from labeltool.store.users import add_user
+
+DEMO_PASSWORD = "labeltool-demo"
+DEMO_USERS = (("lead", "lead"), ("engineer", "engineer"), ("resident1", "resident"), ("resident2", "resident"))
 
 
 def run_step(args: list[str]) -> None:
@@ -18,19 +27,47 @@ def run_step(args: list[str]) -> None:
     cli.main(args=args, prog_name="labeltool", standalone_mode=False)
 
 
+def ensure_users(store: Store) -> None:
+    def go(s):
+        have = set(s.scalars(select(User.name)))
+        for name, role in DEMO_USERS:
+            if name not in have:
+                add_user(s, name, role, DEMO_PASSWORD)
+    store.write(go)
+
+
+def _count(store: Store, model) -> int:  # noqa: ANN001
+    return store.read(lambda s: s.scalar(select(func.count()).select_from(model)) or 0)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dir", type=Path, default=Path("demo"))
     parser.add_argument("--videos", type=int, default=4)
+    parser.add_argument("--port", type=int, default=7860)
     parser.add_argument("--no-serve", action="store_true", help="Stop before starting the UI.")
     args = parser.parse_args(argv)
     args.dir.mkdir(parents=True, exist_ok=True)
     data = args.dir / "data"
-    db = ["--db", f"sqlite:///{args.dir / 'labeltool.db'}"]
+    url = f"sqlite:///{(args.dir / 'labeltool.db').resolve()}"
+    db = ["--db", url]
     if not (data / "Suturing" / "meta_file_Suturing.txt").is_file():
         run_step(["synth", str(data), "--videos", str(args.videos), "--seed", "0"])
     run_step([*db, "ingest", str(data)])
+    store = Store.open(url)
+    ensure_users(store)
+    run_step([*db, "propose", "--proposer", "classical"])
+    if _count(store, SamplingDecision) == 0:
+        n = max(2, args.videos - 1)
+        run_step([*db, "sample", "--n", str(n), "--val", "1", "--seed", "0"])
+    if _count(store, Assignment) == 0:
+        run_step([*db, "assign", "--residents", "resident1,resident2"])
     run_step([*db, "status"])
+    store.close()
+    users = ", ".join(f"{name} ({role})" for name, role in DEMO_USERS)
+    print(f"\ndemo users: {users}; password for all: {DEMO_PASSWORD}", flush=True)
+    if not args.no_serve:
+        run_step([*db, "serve", "--port", str(args.port)])
 
 
 if __name__ == "__main__":
