@@ -1,0 +1,179 @@
+"""Reading what the correction UI shows: one frame with both tools' labels, fast.
+
+:func:`load_view` checks access, then reads the frame (through :class:`FrameCache`, which
+keeps decoded frames and decodes the next ones in the background) and both labels of the
+user's lane in three queries.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from labeltool.masks import empty_rle
+from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.store import Store
+from labeltool.store.labels import proposals_for, record_from_row
+from labeltool.store.models import Frame, Label, User, Video
+from labeltool.store.videos import frame_rgb, get_frame
+from labeltool.ui.auth import SessionUser
+from labeltool.ui.worklist import lane_for
+
+
+@dataclass(frozen=True)
+class FrameView:
+    """Everything the UI shows for one frame."""
+
+    video_id: int
+    video_name: str
+    frame_id: int
+    frame_index: int
+    frame_count: int
+    timestamp_s: float
+    source_index: int
+    lane: int
+    meta: dict[str, Any]
+    rgb: np.ndarray
+    labels: dict[str, LabelRecord]
+
+    @property
+    def versions(self) -> dict[str, int]:
+        return {t: self.labels[t].version for t in TOOLS}
+
+    @property
+    def size_hw(self) -> tuple[int, int]:
+        return (int(self.rgb.shape[0]), int(self.rgb.shape[1]))
+
+
+def video_meta(video: Video) -> dict[str, Any]:
+    return {
+        "name": video.name, "task": video.task, "trial": video.trial, "surgeon": video.surgeon,
+        "skill": video.skill_level, "grs_total": video.grs_total, "split": video.split,
+        "fps": video.stored_fps, "native_fps": video.native_fps, "size_wh": [video.width, video.height],
+        "frames": video.frame_count,
+    }
+
+
+def _blank(tool: str, frame: Frame, size_hw: tuple[int, int]) -> LabelRecord:
+    return LabelRecord(
+        tool=tool, rle=empty_rle(size_hw), visible=False, status=LabelStatus.PROPOSED, source="none",
+        version=0, frame_id=frame.id, video_id=frame.video_id, frame_index=frame.index,
+    )
+
+
+def current_record(session: Session, frame: Frame, tool: str, lane: int) -> LabelRecord:
+    """The label as the editor should show it (version 0 when nothing is stored yet).
+
+    A second-annotator lane (``lane >= 1``) starts from the newest machine proposal, never
+    from another person's correction.
+    """
+    return current_records(session, frame, lane, tools=(tool,))[tool]
+
+
+def current_records(session: Session, frame: Frame, lane: int, tools: Sequence[str] = TOOLS) -> dict[str, LabelRecord]:
+    """:func:`current_record` for several tools with one query."""
+    rows = session.execute(
+        select(Label, User.name).outerjoin(User, User.id == Label.author_id)
+        .where(Label.frame_id == frame.id, Label.lane == lane, Label.tool.in_(list(tools)))
+    ).all()
+    found = {row.tool: record_from_row(row, author=name, frame=frame) for row, name in rows}
+    out = {}
+    for tool in tools:
+        if tool in found:
+            out[tool] = found[tool]
+            continue
+        video = frame.video
+        record = None
+        if lane > 0:
+            proposals = proposals_for(session, frame.id, tool)
+            if proposals:
+                record = proposals[-1].with_changes(version=0, video_id=frame.video_id, frame_index=frame.index)
+        out[tool] = record or _blank(tool, frame, (video.height, video.width))
+    return out
+
+
+class FrameCache:
+    """Decoded frames by id (stored frames never change), with background prefetch."""
+
+    def __init__(self, store: Store, size: int = 48) -> None:
+        self.store = store
+        self.size = size
+        self._items: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._lock = threading.Lock()
+        self._pool: Any = None
+
+    def get(self, session: Session, frame_id: int) -> np.ndarray:
+        with self._lock:
+            rgb = self._items.get(frame_id)
+            if rgb is not None:
+                self._items.move_to_end(frame_id)
+                return rgb
+        rgb = frame_rgb(session, frame_id)
+        rgb.flags.writeable = False
+        self._put(frame_id, rgb)
+        return rgb
+
+    def _put(self, frame_id: int, rgb: np.ndarray) -> None:
+        with self._lock:
+            self._items[frame_id] = rgb
+            self._items.move_to_end(frame_id)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def prefetch(self, video_id: int, indices: Sequence[int]) -> None:
+        """Decode these frames in a background thread (so *next* is instant)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-prefetch")
+
+        def _load() -> None:
+            def _read(session: Session) -> None:
+                ids = session.execute(
+                    select(Frame.id).where(Frame.video_id == video_id, Frame.index.in_(list(indices)))
+                ).scalars().all()
+                for fid in ids:
+                    with self._lock:
+                        if fid in self._items:
+                            continue
+                    self.get(session, fid)
+
+            self.store.read(_read)
+
+        self._pool.submit(_load)
+
+
+def frame_with_video(session: Session, video_id: int, index: int) -> Frame:
+    """:func:`~labeltool.store.videos.get_frame` with its video loaded in the same query."""
+    from sqlalchemy.orm import joinedload
+
+    frame = session.scalar(
+        select(Frame).options(joinedload(Frame.video)).where(Frame.video_id == video_id, Frame.index == index)
+    )
+    return frame if frame is not None else get_frame(session, video_id, index)  # raises the clear error
+
+
+def load_view(
+    store: Store, user: SessionUser, video_id: int, frame_index: int, *, frames: FrameCache | None = None
+) -> FrameView:
+    """The frame, both tools' labels and the video metadata (access checked)."""
+
+    def _read(session: Session) -> FrameView:
+        lane = lane_for(session, user, video_id)
+        frame = frame_with_video(session, video_id, int(frame_index))
+        video = frame.video
+        rgb = frames.get(session, frame.id) if frames is not None else frame_rgb(session, frame.id)
+        return FrameView(
+            video_id=video.id, video_name=video.name, frame_id=frame.id, frame_index=frame.index,
+            frame_count=video.frame_count, timestamp_s=frame.timestamp_s, source_index=frame.source_index,
+            lane=lane, meta=video_meta(video), rgb=rgb, labels=current_records(session, frame, lane),
+        )
+
+    return store.read(_read)

@@ -1,0 +1,210 @@
+"""Who may see which video, and in which order frames come up for correction.
+
+- Residents see the videos of their active :class:`~labeltool.store.models.Assignment`
+  rows and edit that assignment's label lane; engineers and leads see every video (lane 0).
+- Videos: those picked by the sampler (latest :class:`SamplingDecision` per video) first,
+  then by name.
+- Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
+  group the hardest first (low proposer score, low ``iou_prev``, large ``tip_jump_px``),
+  ties by frame index. A frame is *done* when both tools are accepted, rejected or absent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import and_, func, select
+from sqlalchemy.orm import Session
+
+from labeltool.record import TOOLS, LabelStatus
+from labeltool.store import StoreError
+from labeltool.store.models import Assignment, Frame, FrameSelection, Label, Proposal, SamplingDecision, Video
+from labeltool.ui.auth import SessionUser
+
+DONE_STATUSES = frozenset({LabelStatus.ACCEPTED.value, LabelStatus.REJECTED.value, LabelStatus.ABSENT.value})
+TIP_JUMP_SCALE_PX = 40.0  # a tip jump this large counts as maximally hard
+
+
+class AccessDenied(StoreError):
+    """The user may not open this video."""
+
+
+@dataclass(frozen=True)
+class VideoItem:
+    video_id: int
+    name: str
+    lane: int
+    picked: bool
+    frames: int
+    done: int
+
+    @property
+    def label(self) -> str:
+        mark = "★ " if self.picked else ""
+        return f"{mark}{self.name} · {self.done}/{self.frames} done"
+
+
+@dataclass(frozen=True)
+class FrameItem:
+    index: int
+    frame_id: int
+    selected: bool
+    hardness: float
+    status: dict[str, str | None]
+
+    @property
+    def done(self) -> bool:
+        return all(self.status.get(t) in DONE_STATUSES for t in TOOLS)
+
+
+def label_hardness(score: float | None, flags: dict[str, Any] | None) -> float:
+    """How likely a proposed label needs correction, in ``[0, 1]`` (1 = hardest)."""
+    flags = flags or {}
+    parts = [0.0]
+    if score is not None:
+        parts.append(1.0 - float(score))
+    if flags.get("iou_prev") is not None:
+        parts.append(1.0 - float(flags["iou_prev"]))
+    if flags.get("tip_jump_px") is not None:
+        parts.append(min(float(flags["tip_jump_px"]) / TIP_JUMP_SCALE_PX, 1.0))
+    if flags.get("tool_missing"):
+        parts.append(1.0)
+    return max(0.0, min(1.0, max(parts)))
+
+
+def _picked_video_ids(session: Session) -> set[int]:
+    latest = (
+        select(SamplingDecision.video_id, func.max(SamplingDecision.id).label("last"))
+        .group_by(SamplingDecision.video_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(SamplingDecision.video_id).join(latest, SamplingDecision.id == latest.c.last).where(SamplingDecision.picked.is_(True))
+    ).all()
+    return {r[0] for r in rows}
+
+
+def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
+    """The label lane ``user`` edits in ``video_id``; raises :class:`AccessDenied`.
+
+    Residents need an active assignment; engineers and leads may open any video (lane 0
+    unless they hold an assignment of their own).
+    """
+    row = session.execute(
+        select(Video.id, Assignment.lane)
+        .outerjoin(Assignment, and_(Assignment.video_id == Video.id, Assignment.user_id == user.id,
+                                    Assignment.active.is_(True)))
+        .where(Video.id == video_id)
+    ).first()
+    if row is None:
+        raise AccessDenied(f"video {video_id} does not exist; pick a video from your queue")
+    if row[1] is None:
+        if user.sees_all_videos:
+            return 0
+        raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
+    return int(row[1])
+
+
+def done_count(session: Session, video_id: int, lane: int) -> int:
+    """Frames of a video whose tools are all accepted, rejected or absent (one query)."""
+    per_frame = (
+        select(Label.frame_id)
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Frame.video_id == video_id, Label.lane == lane, Label.status.in_(DONE_STATUSES))
+        .group_by(Label.frame_id)
+        .having(func.count() >= len(TOOLS))
+        .subquery()
+    )
+    return int(session.scalar(select(func.count()).select_from(per_frame)) or 0)
+
+
+def _done_counts(session: Session, video_ids: list[int], lanes: dict[int, int]) -> dict[int, int]:
+    return {vid: done_count(session, vid, lanes[vid]) for vid in video_ids}
+
+
+def visible_videos(session: Session, user: SessionUser) -> list[VideoItem]:
+    """The videos ``user`` may open, sampled ones first."""
+    if user.sees_all_videos:
+        videos = list(session.scalars(select(Video).order_by(Video.name)))
+        own = dict(
+            session.execute(
+                select(Assignment.video_id, Assignment.lane).where(Assignment.user_id == user.id, Assignment.active.is_(True))
+            ).all()
+        )
+        lanes = {v.id: int(own.get(v.id, 0)) for v in videos}
+    else:
+        rows = session.execute(
+            select(Video, Assignment.lane)
+            .join(Assignment, Assignment.video_id == Video.id)
+            .where(Assignment.user_id == user.id, Assignment.active.is_(True))
+            .order_by(Video.name)
+        ).all()
+        videos = [v for v, _ in rows]
+        lanes = {v.id: int(lane) for v, lane in rows}
+    picked = _picked_video_ids(session)
+    done = _done_counts(session, [v.id for v in videos], lanes)
+    items = [
+        VideoItem(video_id=v.id, name=v.name, lane=lanes[v.id], picked=v.id in picked, frames=v.frame_count, done=done[v.id])
+        for v in videos
+    ]
+    return sorted(items, key=lambda it: (not it.picked, it.name))
+
+
+def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
+    """Every frame of a video with its label status and hardness, in frame order."""
+    frames = session.execute(select(Frame.id, Frame.index).where(Frame.video_id == video_id).order_by(Frame.index)).all()
+    labels = session.execute(
+        select(Label.frame_id, Label.tool, Label.status, Label.score, Label.flags)
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Frame.video_id == video_id, Label.lane == lane)
+    ).all()
+    selected: dict[int, float | None] = dict(
+        session.execute(
+            select(FrameSelection.frame_id, func.max(FrameSelection.difficulty))
+            .join(Frame, Frame.id == FrameSelection.frame_id)
+            .where(Frame.video_id == video_id)
+            .group_by(FrameSelection.frame_id)
+        ).all()
+    )
+    status: dict[int, dict[str, str | None]] = {}
+    hard: dict[int, float] = {}
+    for frame_id, tool, st, score, flags in labels:
+        status.setdefault(frame_id, {})[tool] = st
+        if st == LabelStatus.PROPOSED.value:
+            hard[frame_id] = max(hard.get(frame_id, 0.0), label_hardness(score, flags))
+    if lane > 0:  # a second annotator starts from the machine proposals: rank by their scores
+        latest: dict[tuple[int, str], float | None] = {}
+        for frame_id, tool, score in session.execute(
+            select(Proposal.frame_id, Proposal.tool, Proposal.score)
+            .join(Frame, Frame.id == Proposal.frame_id).where(Frame.video_id == video_id).order_by(Proposal.id)
+        ):
+            latest[(frame_id, tool)] = score
+        for (frame_id, tool), score in latest.items():
+            if status.get(frame_id, {}).get(tool) in (None, LabelStatus.PROPOSED.value):
+                hard[frame_id] = max(hard.get(frame_id, 0.0), label_hardness(score, None))
+    items = []
+    for frame_id, index in frames:
+        h = hard.get(frame_id, 0.0)
+        if frame_id in selected and selected[frame_id] is not None:
+            h = max(h, min(1.0, float(selected[frame_id])))
+        items.append(
+            FrameItem(
+                index=int(index), frame_id=int(frame_id), selected=frame_id in selected, hardness=h,
+                status={t: status.get(frame_id, {}).get(t) for t in TOOLS},
+            )
+        )
+    return items
+
+
+def queue_order(items: list[FrameItem]) -> list[FrameItem]:
+    """Selected frames first, then the rest; hardest first inside each group."""
+    return sorted(items, key=lambda it: (not it.selected, -it.hardness, it.index))
+
+
+def next_unfinished(items: list[FrameItem], current_index: int | None = None) -> FrameItem | None:
+    """The first unfinished frame in queue order, skipping ``current_index``."""
+    for it in queue_order(items):
+        if not it.done and it.index != current_index:
+            return it
+    return None

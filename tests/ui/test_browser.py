@@ -1,0 +1,331 @@
+"""The real server on a free port, driven by Debian's chromium through Playwright.
+
+Screenshots land in ``artifacts/ui/``. Each test uses its own frames so they can share
+one server and store.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labeltool.record import LabelStatus
+from labeltool.store import Store
+from labeltool.store.labels import get_label
+from labeltool.store.videos import get_frame, get_video
+
+from tests.ui.browser import jump, launch, login, open_paint, overview_point, shot, stroke, wait_frame, wait_status
+from tests.ui.conftest import PASSWORD
+
+pytestmark = pytest.mark.browser
+
+B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
+
+
+@pytest.fixture(scope="module")
+def live(ui_db: Path, tmp_path_factory: pytest.TempPathFactory):
+    """(server, store) over a private copy of the populated store."""
+    from labeltool.ui.server import ServerThread
+
+    path = tmp_path_factory.mktemp("live") / "live.db"
+    src, dst = sqlite3.connect(ui_db), sqlite3.connect(path)
+    src.backup(dst)
+    src.close()
+    dst.close()
+    store = Store.open(f"sqlite:///{path}")
+    with ServerThread(store) as srv:
+        yield srv, store
+    store.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = launch(pw)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page_for(live, browser):
+    """``page_for(user)`` → a logged-in page in a fresh browser context."""
+    srv, _ = live
+    contexts = []
+
+    def _open(user: str):
+        ctx = browser.new_context(viewport={"width": 1600, "height": 1000})
+        contexts.append(ctx)
+        page = ctx.new_page()
+        page.requests_seen = []
+        page.on("request", lambda r: page.requests_seen.append(r.url))
+        login(page, srv.url, user, PASSWORD)
+        return page
+
+    yield _open
+    for ctx in contexts:
+        ctx.close()
+
+
+def _label(store: Store, video: str, index: int, tool: str):
+    def _q(s):
+        v = get_video(s, video)
+        return get_label(s, get_frame(s, v.id, index).id, tool)
+
+    return store.read(_q)
+
+
+def _choose_video(page, name: str) -> None:
+    page.click("#lt-video input")
+    page.get_by_role("option", name=name).first.click()
+    page.wait_for_function("(n) => document.querySelector('#lt-header').innerText.includes(n)", arg=name, timeout=20_000)
+
+
+def test_resident_paints_erases_sets_tip_accepts_navigates_and_reloads(live, page_for):
+    srv, store = live
+    page = page_for("rita")
+    shot(page, "01_resident_queue")
+    _choose_video(page, "Suturing_B001")
+    jump(page, 4)
+    before = _label(store, B, 4, "left")
+    ys, xs = np.nonzero(before.mask)
+    shot(page, "02_frame_4")
+
+    # brush: a stroke across empty background far from the tools
+    open_paint(page, "b")
+    shot(page, "03_paint_tab")
+    stroke(page, [(300, 330), (360, 330), (420, 330)])
+    msg = wait_status(page, r"left mask · saved")
+    shot(page, "04_after_brush")
+    painted = _label(store, B, 4, "left")
+    assert painted.mask[328:333, 310:410].mean() > 0.9, msg
+    assert painted.status is LabelStatus.CORRECTED and painted.author == "rita"
+
+    # eraser: rub out part of the painted stroke
+    page.keyboard.press("e")
+    time.sleep(0.4)
+    v_before = painted.version
+    stroke(page, [(340, 320), (340, 340)], steps=6)
+    page.wait_for_function("(v) => document.querySelector('#lt-chip-left').innerText.includes('v' + v)",
+                           arg=v_before + 1, timeout=20_000)
+    erased = _label(store, B, 4, "left")
+    assert erased.mask[326:335, 337:344].mean() < 0.2 and erased.mask[328:333, 380:400].mean() > 0.9
+    shot(page, "05_after_eraser")
+
+    # tip: Review tab, tip mode, click on a mask pixel
+    page.keyboard.press("v")
+    page.keyboard.press("t")
+    tx, ty = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
+    page.mouse.click(*overview_point(page, tx, ty))
+    wait_status(page, r"left tip · saved")
+    tipped = _label(store, B, 4, "left")
+    assert abs(tipped.tip_xy[0] - tx) <= 2 and abs(tipped.tip_xy[1] - ty) <= 2
+    assert "tip_outside_mask" not in tipped.flags
+
+    # accept with the keyboard
+    page.keyboard.press("a")
+    wait_status(page, r"left accepted · saved")
+    assert _label(store, B, 4, "left").status is LabelStatus.ACCEPTED
+    shot(page, "06_accepted")
+
+    # navigate: next and previous
+    page.keyboard.press("n")
+    wait_frame(page, 5)
+    page.keyboard.press("p")
+    wait_frame(page, 4)
+
+    # reload: the page shows exactly what was stored, and undo still works
+    page.reload()
+    page.wait_for_selector("#lt-frameno", timeout=60_000)
+    _choose_video(page, "Suturing_B001")
+    jump(page, 4)
+    stored = _label(store, B, 4, "left")
+    chip = page.inner_text("#lt-chip-left")
+    assert "accepted" in chip and f"v{stored.version}" in chip and "human" in chip
+    shot(page, "07_after_reload")
+    page.keyboard.press("Control+z")
+    wait_status(page, r"undo: left accept")
+    assert _label(store, B, 4, "left").status is LabelStatus.CORRECTED
+    assert all(u.startswith(srv.url) or u.startswith(("data:", "blob:")) for u in page.requests_seen), \
+        [u for u in page.requests_seen if not u.startswith(srv.url)]
+
+
+def test_second_context_editing_the_same_label_gets_the_conflict_message(live, page_for):
+    _, store = live
+    a, b = page_for("rita"), page_for("eve")
+    for page in (a, b):
+        _choose_video(page, "Suturing_C001")
+        jump(page, 9)
+        page.keyboard.press("2")  # the right tool
+        page.wait_for_function("() => document.querySelector('#lt-tool input[value=right]').checked")
+    v0 = _label(store, C, 9, "right").version
+    a.keyboard.press("t")
+    ys, xs = np.nonzero(_label(store, C, 9, "right").mask)
+    a.mouse.click(*overview_point(a, int(xs[0]), int(ys[0])))
+    wait_status(a, r"right tip · saved")
+    time.sleep(0.3)
+    b.keyboard.press("a")
+    text = wait_status(b, r"not saved")
+    shot(b, "08_conflict_second_context")
+    assert "changed by rita" in text and "Showing the current version" in text and "not saved" in text
+    stored = _label(store, C, 9, "right")
+    assert stored.version == v0 + 1 and stored.status is LabelStatus.CORRECTED and stored.author == "rita"
+    assert f"v{stored.version}" in b.inner_text("#lt-chip-right")  # the current version is shown
+    b.keyboard.press("a")  # now on the current version: accepted
+    wait_status(b, r"right accepted · saved")
+    assert _label(store, C, 9, "right").status is LabelStatus.ACCEPTED
+
+
+def test_resident_cannot_open_another_residents_video(live, page_for):
+    srv, store = live
+    page = page_for("rita")
+    page.click("#lt-video input")
+    options = page.get_by_role("option").all_inner_texts()
+    page.keyboard.press("Escape")
+    assert any("Suturing_B001" in o for o in options) and not any("Suturing_D001" in o for o in options)
+    assert not page.get_by_role("tab", name="Dashboard").is_visible()
+    # A direct API call for that video with rita's cookie gets no frame of it.
+    d_id = store.read(lambda s: get_video(s, D).id)
+    resp = page.request.post(f"{srv.url}/gradio_api/run/video",
+                             data=json.dumps({"data": [d_id, "left", {"active": False, "entries": []}]}),
+                             headers={"content-type": "application/json"})
+    body = resp.text()
+    assert resp.status != 200 or "not assigned to you" in body, body[:400]
+    assert "frame.png" not in body and ".jpeg" not in body and "Suturing_D001" not in body, body[:400]
+    shot(page, "09_resident_dropdown")
+
+
+def test_lead_sees_every_video_and_the_dashboard_tab(live, page_for):
+    page = page_for("leo")
+    page.click("#lt-video input")
+    options = page.get_by_role("option").all_inner_texts()
+    page.keyboard.press("Escape")
+    assert sum(1 for o in options if "Suturing_" in o) == 3
+    assert page.get_by_role("tab", name="Dashboard").is_visible()
+    # a click on a queue row opens that frame
+    row = page.locator("#lt-queue tr[data-frame]").nth(2)
+    target = int(row.get_attribute("data-frame"))
+    row.click()
+    wait_frame(page, target)
+    shot(page, "10_lead_view")
+
+
+def test_stale_session_shows_a_clear_message_and_saves_nothing(live, page_for):
+    _, store = live
+    page = page_for("remy")
+    idx = int(page.get_attribute("#lt-frameno", "data-frame"))
+    name = page.inner_text("#lt-header").split("\n")[0]
+    before = _label(store, name, idx, "left")
+    page.context.request.get(f"{live[0].url}/logout")  # the session is revoked server-side
+    page.keyboard.press("a")
+    page.wait_for_selector("#lt-session-banner", timeout=20_000)
+    assert "session has expired" in page.inner_text("#lt-session-banner")
+    after = _label(store, name, idx, "left")
+    assert (after.version, after.status) == (before.version, before.status)
+    shot(page, "11_stale_session")
+
+
+@pytest.mark.parametrize(
+    "method, path",
+    [
+        ("GET", "/"), ("GET", "/config"), ("GET", "/gradio_api/info"), ("GET", "/theme.css"),
+        ("GET", "/gradio_api/file=/etc/passwd"), ("GET", "/gradio_api/heartbeat/abc"),
+        ("GET", "/gradio_api/startup-events"), ("GET", "/manifest.json"), ("GET", "/gradio_api/upload_progress"),
+        ("POST", "/gradio_api/queue/join"), ("POST", "/gradio_api/run/video"), ("POST", "/gradio_api/upload"),
+        ("POST", "/gradio_api/call/video"), ("POST", "/gradio_api/reset"), ("POST", "/login/../gradio_api/run/video"),
+    ],
+)
+def test_unauthenticated_http_requests_reach_nothing(live, method, path):
+    srv, _ = live
+    for cookie in (None, "labeltool_session=forged-token"):
+        req = urllib.request.Request(f"{srv.url}{path}", method=method, data=b"{}" if method == "POST" else None)
+        if cookie:
+            req.add_header("Cookie", cookie)
+        req.add_header("Content-Type", "application/json")
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(req, timeout=10)
+        assert err.value.code == 401, (path, err.value.code)
+        assert b"log in again at /login" in err.value.read()
+
+
+def test_gradio_itself_refuses_without_a_session(live):
+    """The second lock: the mounted Gradio app (behind the gate) has its own auth_dependency."""
+    from starlette.routing import Mount
+    from starlette.testclient import TestClient
+
+    srv, _ = live
+    gradio_app = next(r.app for r in srv.app.routes if isinstance(r, Mount))
+    client = TestClient(gradio_app)
+    for path in ("/config", "/gradio_api/info", "/"):
+        assert client.get(path).status_code == 401, path
+    assert client.post("/gradio_api/run/video", json={"data": [1, "left"]}).status_code == 401
+
+
+def test_unauthenticated_browser_lands_on_the_login_page(live, browser):
+    srv, _ = live
+    ctx = browser.new_context(viewport={"width": 1200, "height": 800})
+    page = ctx.new_page()
+    page.goto(f"{srv.url}/")
+    assert page.url.startswith(f"{srv.url}/login")
+    page.fill("#username", "rita")
+    page.fill("#password", "not-the-password")
+    page.click("#login-submit")
+    page.wait_for_selector("#login-error")
+    assert "wrong user name or password" in page.inner_text("#login-error")
+    shot(page, "00_login_refused")
+    ctx.close()
+
+
+_NETWORK: list[tuple[str, object]] = []
+_WATCH = {"on": False}
+
+
+def _audit(event: str, args: tuple) -> None:
+    if not _WATCH["on"] or event not in ("socket.connect", "socket.getaddrinfo"):
+        return
+    target = args[1] if event == "socket.connect" else args[0]
+    host = target[0] if isinstance(target, tuple) else target
+    if isinstance(host, bytes):
+        host = host.decode()
+    if host not in ("127.0.0.1", "localhost", "::1", None) and not str(host).startswith("/"):
+        _NETWORK.append((event, target))
+
+
+def test_no_outbound_network_when_building_serving_and_loading_the_page(ui_db, tmp_path, browser):
+    """Python's audit hooks see every socket the server process opens: only loopback is allowed."""
+    import sys
+
+    from labeltool.ui.server import ServerThread
+
+    sys.addaudithook(_audit)
+    path = tmp_path / "net.db"
+    src, dst = sqlite3.connect(ui_db), sqlite3.connect(path)
+    src.backup(dst)
+    src.close()
+    dst.close()
+    store = Store.open(f"sqlite:///{path}")
+    _WATCH["on"] = True
+    try:
+        with ServerThread(store) as srv:
+            ctx = browser.new_context()
+            page = ctx.new_page()
+            seen: list[str] = []
+            page.on("request", lambda r: seen.append(r.url))
+            login(page, srv.url, "leo", PASSWORD)
+            page.keyboard.press("n")
+            time.sleep(1.0)
+            ctx.close()
+    finally:
+        _WATCH["on"] = False
+        store.close()
+    assert _NETWORK == [], _NETWORK
+    assert seen and all(u.startswith(srv.url) or u.startswith(("data:", "blob:")) for u in seen), \
+        [u for u in seen if not u.startswith(srv.url)]

@@ -1,0 +1,168 @@
+"""The Gradio handlers called as plain functions: real store, real gr.Request, real PNG files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from labeltool.record import LabelStatus
+from labeltool.store.labels import get_label
+from labeltool.store.videos import get_frame
+from labeltool.ui import auth
+from labeltool.ui.handlers import UiHandlers
+
+from tests.ui.conftest import PASSWORD
+from tests.ui.test_auth import gradio_request
+
+B, D = "Suturing_B001", "Suturing_D001"
+
+
+@pytest.fixture
+def handlers(ui_store):
+    return UiHandlers(ui_store)
+
+
+def _req(store, name):
+    return gradio_request(auth.login(store, name, PASSWORD)[0])
+
+
+def _stored(store, vid, index, tool):
+    return store.read(lambda s: get_label(s, get_frame(s, vid, index).id, tool))
+
+
+def _read_png(path):
+    import cv2
+
+    img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    return img[..., [2, 1, 0, 3]] if img.shape[2] == 4 else img[..., ::-1]
+
+
+def test_load_lists_assigned_videos_sampled_first_and_hides_the_dashboard(ui_store, handlers, videos):
+    screen = handlers.on_load("left", None, _req(ui_store, "rita"))
+    choices = screen.videos["choices"]
+    assert [c[1] for c in choices] == [videos["Suturing_C001"], videos[B]]  # C001 was picked by the sampler
+    assert choices[0][0].startswith("★")
+    assert screen.dashboard["visible"] is False
+    assert screen.view["video_id"] == videos["Suturing_C001"] and _read_png(screen.overview).shape == (480, 640, 3)
+    assert handlers.on_load("left", None, _req(ui_store, "leo")).dashboard["visible"] is True
+
+
+def test_a_forged_state_for_someone_elses_video_shows_nothing_of_it(ui_store, handlers, videos):
+    forged = {"video_id": videos[D], "frame_index": 0, "frame_id": 1, "frame_count": 30,
+              "versions": {"left": 1, "right": 1}, "lane": 0}
+    req = _req(ui_store, "rita")
+    for screen in (handlers.on_step(forged, "left", None, +1, req), handlers.on_jump(forged, "left", None, 3, req),
+                   handlers.on_status(forged, "left", None, "accepted", req)):
+        assert "not assigned to you" in screen.status
+        assert screen.overview is None and screen.view is None and screen.editor is None
+    assert _stored(ui_store, videos[D], 0, "left").status is LabelStatus.PROPOSED
+
+
+def test_jump_and_click_refuse_bad_input_and_change_nothing(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    screen = handlers._open(req, videos[B], 3, "left", None)
+    state = screen.view
+    assert "frames 0..29" in handlers.on_jump(state, "left", None, 30, req).status
+    assert "not a frame number" in handlers.on_jump(state, "left", None, "ten", req).status
+
+    class Click:
+        index = [700, 10]
+
+    out = handlers.on_click(state, "left", "Add + point", [], None, Click(), req)
+    assert "outside the 640x480 frame" in out.status and out.points is None
+    out = handlers.on_click(state, "left", "Set tip", [], None, Click(), req)
+    assert "outside the 640x480 frame" in out.status and out.view is None
+    assert _stored(ui_store, videos[B], 3, "left").version == state["versions"]["left"]
+
+
+def test_points_accumulate_and_refine_saves_a_new_mask(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    state = handlers._open(req, videos[B], 2, "left", None).view
+    mask = _stored(ui_store, videos[B], 2, "left").mask
+    ys, xs = np.nonzero(mask)
+
+    class Click:
+        index = [int(xs[0]) - 3, int(ys[0])]
+
+    out = handlers.on_click(state, "left", "Add − point", [], None, Click(), req)
+    assert out.points == [[float(xs[0]) - 3, float(ys[0]), 0]] and "press Refine" in out.status
+    Click.index = [int(xs[len(xs) // 2]), int(ys[len(ys) // 2])]
+    out = handlers.on_click(state, "left", "Add + point", out.points, None, Click(), req)
+    assert len(out.points) == 2
+    done = handlers.on_refine(state, "left", out.points, None, req)
+    assert "mask refined (grabcut)" in done.status and done.points == []
+    assert _stored(ui_store, videos[B], 2, "left").status is LabelStatus.CORRECTED
+
+
+def test_paint_events_are_saved_to_the_frame_they_were_painted_on(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    vid = videos[B]
+    paint4 = handlers.on_tab(handlers._open(req, vid, 4, "left", None).view, "left", {"entries": []}, True, req)
+    bg4, layer4 = _read_png(paint4.editor["background"]), _read_png(paint4.editor["layers"][0])
+    assert layer4.shape == (480, 640, 4) and (layer4[..., 3] > 0).sum() == _stored(ui_store, vid, 4, "left").area
+    # the resident paints a stroke, but the event only arrives after she moved to frame 5
+    layer4[300:310, 100:200] = (38, 139, 255, 255)
+    est = paint4.editor_state
+    moved = handlers.on_step(paint4.view, "left", est, +1, req)
+    assert moved.view["frame_index"] == 5
+    late = handlers.on_paint({"background": bg4, "layers": [layer4], "composite": None}, moved.view, "left",
+                             moved.editor_state, req)
+    assert "saved your stroke on frame 4" in late.status
+    assert _stored(ui_store, vid, 4, "left").mask[300:310, 100:200].all()
+    assert not _stored(ui_store, vid, 5, "left").mask[300:310, 100:200].any()
+    # a repeated event (the editor re-sends its layers) writes nothing
+    version = _stored(ui_store, vid, 4, "left").version
+    again = handlers.on_paint({"background": bg4, "layers": [layer4], "composite": None}, moved.view, "left",
+                              late.editor_state, req)
+    assert again.status is None and _stored(ui_store, vid, 4, "left").version == version
+
+
+def test_paint_events_that_cannot_be_matched_or_have_the_wrong_size_are_refused(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    vid = videos[B]
+    screen = handlers.on_tab(handlers._open(req, vid, 6, "left", None).view, "left", {"entries": []}, True, req)
+    bg = _read_png(screen.editor["background"])
+    before = _stored(ui_store, vid, 6, "left")
+    other_bg = bg.copy()
+    other_bg[0, 0] ^= 1
+    out = handlers.on_paint({"background": other_bg, "layers": [np.zeros((480, 640, 4), np.uint8)], "composite": None},
+                            screen.view, "left", screen.editor_state, req)
+    assert "could not be matched" in out.status
+    out = handlers.on_paint({"background": bg, "layers": [np.zeros((240, 320, 4), np.uint8)], "composite": None},
+                            screen.view, "left", screen.editor_state, req)
+    assert "320x240 but the frame is 640x480" in out.status
+    after = _stored(ui_store, vid, 6, "left")
+    assert after.version == before.version and after.rle == before.rle
+
+
+def test_undo_redo_and_propagate_through_handlers(ui_store, handlers, videos):
+    req = _req(ui_store, "eve")
+    vid = videos[B]
+    state = handlers._open(req, vid, 15, "left", None).view
+    acc = handlers.on_status(state, "left", None, "accepted", req)
+    assert "left accepted · saved" in acc.status and acc.overview is None  # a light save: pixels stay
+    assert handlers.on_queue(acc.view, req).queue is not None
+    und = handlers.on_undo(acc.view, "left", None, req)
+    assert "undo: left accept" in und.status
+    red = handlers.on_redo(und.view, "left", None, req)
+    assert "redo: left accept" in red.status
+    prop = handlers.on_propagate(red.view, "left", None, 3, req)
+    assert "propagated to 3 frames (dis-optical-flow" in prop.status
+    assert _stored(ui_store, vid, 16, "left").flags["propagated_from"] == 15
+
+
+def test_click_to_refine_uses_sam2_when_configured(ui_store, videos, tiny_sam2_dir):
+    """The SAM 2 route end to end with a tiny random model: encoder once per frame, mask saved."""
+    from labeltool.ui.handlers import UiConfig
+
+    h = UiHandlers(ui_store, UiConfig(sam2=str(tiny_sam2_dir), device="cpu"))
+    req = _req(ui_store, "rita")
+    state = h._open(req, videos[B], 7, "left", None).view
+    mask = _stored(ui_store, videos[B], 7, "left").mask
+    ys, xs = np.nonzero(mask)
+    points = [[float(xs[len(xs) // 2]), float(ys[len(ys) // 2]), 1], [5.0, 470.0, 0]]
+    out = h.on_refine(state, "left", points, None, req)
+    assert "mask refined (sam2)" in out.status, out.status
+    assert h.segmenter()._key == state["frame_id"]  # the image embedding is cached for this frame
+    stored = _stored(ui_store, videos[B], 7, "left")
+    assert stored.status is LabelStatus.CORRECTED and stored.source == "human" and stored.version == 2

@@ -1,0 +1,78 @@
+"""Who sees which video, and the order frames come up in."""
+
+from __future__ import annotations
+
+import pytest
+
+from labeltool.ui import actions
+from labeltool.ui.worklist import (
+    AccessDenied, FrameItem, frame_items, label_hardness, lane_for, next_unfinished, queue_order, visible_videos,
+)
+
+B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
+
+
+@pytest.mark.parametrize(
+    "score, flags, expected",
+    [
+        (None, {}, 0.0),                              # nothing known: not hard
+        (0.9, {}, pytest.approx(0.1)),                # confident proposal
+        (0.9, {"iou_prev": 0.3}, pytest.approx(0.7)),  # mask jumped between frames
+        (0.9, {"tip_jump_px": 80.0}, 1.0),            # tip jumped far: capped at 1
+        (0.95, {"tool_missing": True}, 1.0),           # proposer lost the tool
+        (0.2, {"iou_prev": 0.9, "tip_jump_px": 4.0}, pytest.approx(0.8)),  # the worst signal wins
+    ],
+)
+def test_label_hardness(score, flags, expected):
+    assert label_hardness(score, flags) == expected
+
+
+def _item(index, selected=False, hard=0.0, left=None, right=None):
+    return FrameItem(index=index, frame_id=index + 100, selected=selected, hardness=hard, status={"left": left, "right": right})
+
+
+def test_queue_order_puts_selected_frames_first_then_the_hardest():
+    items = [_item(0, hard=0.9), _item(1, selected=True, hard=0.2), _item(2, hard=0.95), _item(3, selected=True, hard=0.7),
+             _item(4, hard=0.95)]
+    assert [it.index for it in queue_order(items)] == [3, 1, 2, 4, 0]
+    items[3] = _item(3, selected=True, hard=0.7, left="accepted", right="absent")  # done
+    assert next_unfinished(items).index == 1
+    assert next_unfinished(items, current_index=1).index == 2
+    assert next_unfinished([_item(0, left="accepted", right="rejected")]) is None
+
+
+def test_residents_see_their_assignments_sampled_first(ui_store, users):
+    rita = ui_store.read(lambda s: visible_videos(s, users["rita"]))
+    assert [(v.name, v.picked, v.lane) for v in rita] == [(C, True, 0), (B, False, 0)]
+    remy = ui_store.read(lambda s: visible_videos(s, users["remy"]))
+    assert [(v.name, v.lane) for v in remy] == [(B, 1), (D, 0)]
+    for name in ("eve", "leo"):
+        assert [v.name for v in ui_store.read(lambda s: visible_videos(s, users[name]))] == [C, B, D]
+
+
+def test_lane_for_refuses_unassigned_residents_and_unknown_videos(ui_store, users, videos):
+    assert ui_store.read(lambda s: lane_for(s, users["remy"], videos[B])) == 1
+    with pytest.raises(AccessDenied, match="not assigned to you"):
+        ui_store.read(lambda s: lane_for(s, users["rita"], videos[D]))
+    with pytest.raises(AccessDenied, match="does not exist"):
+        ui_store.read(lambda s: lane_for(s, users["leo"], 999))
+
+
+def test_frame_items_follow_the_store_and_done_counts_update(ui_store, users, videos):
+    eve, vid = users["eve"], videos[C]
+    items = ui_store.read(lambda s: frame_items(s, vid, 0))
+    assert [it.index for it in items] == list(range(30))
+    assert {it.index for it in items if it.selected} == set(range(0, 30, 7))  # the fixture's FrameSelection rows
+    assert queue_order(items)[0].selected and all(0.0 <= it.hardness <= 1.0 for it in items)
+    first = next_unfinished(items)
+    view = actions.load_view(ui_store, eve, vid, first.index)
+    actions.set_frame_status(ui_store, eve, vid, first.index, view.versions, "accepted")
+    items = ui_store.read(lambda s: frame_items(s, vid, 0))
+    assert next_unfinished(items).index != first.index
+    assert [v.done for v in ui_store.read(lambda s: visible_videos(s, eve)) if v.name == C] == [1]
+
+
+def test_a_second_annotator_lane_is_ranked_by_the_proposals(ui_store, videos):
+    items = ui_store.read(lambda s: frame_items(s, videos[B], 1))
+    assert all(it.status == {"left": None, "right": None} for it in items)  # nothing saved in lane 1 yet
+    assert max(it.hardness for it in items) > 0.0  # ...but the proposals' scores still rank the frames
