@@ -1,7 +1,8 @@
 """``labeltool`` command line: thin click commands that parse, call the library, print.
 
-User errors (bad input, a store problem, a conflict) print one line and exit 1, with no
-traceback. The database URL comes from ``--db`` or ``LABELTOOL_DB``.
+The group and the shared pieces live in :mod:`labeltool.commands.base`; the data commands
+(``synth``, ``ingest``, ``status``, ``db``, ``users``) are here, the others in
+``labeltool/commands/<area>.py``. User errors print one line and exit 1, with no traceback.
 """
 
 from __future__ import annotations
@@ -12,48 +13,9 @@ from pathlib import Path
 
 import click
 
-from labeltool.ingest.jigsaws import InputError
-from labeltool.store import DEFAULT_DB_URL, Store, StoreError
+from labeltool.commands.base import USER_ERRORS, LabeltoolGroup, StoreRef, cli, pass_store
 
-USER_ERRORS: tuple[type[BaseException], ...] = (StoreError, InputError, FileNotFoundError, PermissionError)
-
-
-class LabeltoolGroup(click.Group):
-    """Turns the library's user errors into one-line ``Error: ...`` messages."""
-
-    def invoke(self, ctx: click.Context):  # noqa: ANN201
-        try:
-            return super().invoke(ctx)
-        except USER_ERRORS as exc:
-            raise click.ClickException(str(exc)) from None
-
-
-class StoreRef:
-    """Opens the store on first use, so commands that need none stay fast."""
-
-    def __init__(self, url: str) -> None:
-        self.url = url
-        self._store: Store | None = None
-
-    def get(self) -> Store:
-        if self._store is None:
-            self._store = Store.open(self.url)
-        return self._store
-
-
-pass_store = click.make_pass_decorator(StoreRef)
-
-
-@click.group(cls=LabeltoolGroup)
-@click.option(
-    "--db", "db_url", envvar="LABELTOOL_DB", default=DEFAULT_DB_URL, show_default=True,
-    help="Database URL: sqlite:///path.db or postgresql://user@host/db (env LABELTOOL_DB).",
-)
-@click.version_option(package_name="labeltool")
-@click.pass_context
-def cli(ctx: click.Context, db_url: str) -> None:
-    """Turn monocular surgical videos into curated labels and 3D tooltip tracks."""
-    ctx.obj = StoreRef(db_url)
+__all__ = ["USER_ERRORS", "LabeltoolGroup", "StoreRef", "cli", "main", "pass_store"]
 
 
 @cli.command()
@@ -170,6 +132,10 @@ def users_list(ref: StoreRef) -> None:
 
     for u in ref.get().read(lambda s: list(s.scalars(select(User).order_by(User.name)))):
         click.echo(f"{u.name:<24} {u.role:<10} {'active' if u.active else 'disabled'}")
+
+
+# The other areas' commands register themselves on `cli` when imported.
+from labeltool.commands import evaluate, export, review, serve  # noqa: E402, F401
 
 
 def main() -> None:

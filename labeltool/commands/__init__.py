@@ -1,0 +1,1 @@
+"""Click commands by area; ``labeltool.cli`` assembles them into the ``labeltool`` group."""
