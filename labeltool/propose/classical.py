@@ -1,0 +1,367 @@
+"""``classical``: the embedded, weight-free proposer (OpenCV + scikit-image).
+
+The bench-top scene is a pink-red suture pad seen from above with two grey metal
+instruments coming in through the frame border. Per frame:
+
+1. **Appearance** (:func:`tool_evidence`): a pixel is *core* tool when its chromaticity is
+   neutral (red-ness below ``neutral_frac`` of the pad's median red-ness, not blue, not a
+   highlight) or when it is much darker than the pad around it (below ``dark_ratio`` of
+   the local pad brightness, which is estimated at low resolution from the pixels that do
+   not look like tool). The metal's pad-tinted underside is *weak* evidence: darker than
+   ``weak_ratio`` of the pad and within ``grow_px`` of the core. Large neutral highlights
+   (specular stripes) count when they survive an opening that removes thin bright wires
+   (the needle).
+2. **Shaft geometry** (:func:`tool_components`): connected regions smaller than
+   ``min_area_px`` are dropped; a kept region must enter from the frame border (the shaft
+   passes through it) or overlap the tool's mask in the previous frame (temporal
+   consistency: a shaft cut by the other tool). Holes (highlights inside the metal) are
+   filled, and an opening of ``open_px`` removes thread and wire still attached.
+3. **Left / right** (:func:`assign_tools`): a region goes to the tool whose previous mask it
+   overlaps most; without one, to the side of the frame its border contact lies on.
+   A region whose border contacts form two clusters far apart holds both tools (they
+   cross) and is split by a watershed from the two entries.
+4. **Tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` (``front`` rule by default).
+
+Score: the fraction of the mask that is core evidence, times a size factor that drops
+for masks under ``4 * min_area_px``. Not tuned on the synthetic seed the tests use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import cv2
+import numpy as np
+
+from labeltool.propose.base import Proposer, ToolResult
+from labeltool.propose.tips import DEFAULT_TIP_RULE, TIP_RULES, mask_to_tip_xy
+from labeltool.record import TOOLS
+
+
+@dataclass(frozen=True)
+class ClassicalParams:
+    neutral_frac: float = 0.45   # red-ness below this fraction of the pad's = neutral
+    blue_max: float = 0.06       # blue-ness above this = thread / ink, never tool
+    core_blue_max: float = 0.03
+    bright_level: float = 170.0  # mean RGB above this is a highlight (kept only if broad)
+    dark_ratio: float = 0.5      # darker than this fraction of the local pad = tool
+    weak_ratio: float = 0.75     # underside: darker than this and next to the core
+    dark_red_frac: float = 1.5   # dark pixels redder than this fraction of the pad = incision
+    grow_px: int = 9
+    thin_frac: float = 0.25      # opening diameter / widest shaft radius: finds thin branches
+    wire_frac: float = 0.6       # thinner than this fraction of the jaws' width = needle wire
+    bright_open_px: int = 5
+    open_px: int = 3
+    min_area_px: int = 300
+    hole_max_px: int = 5000
+    split_gap_px: float = 120.0  # border contacts further apart than this = two tools
+    work_scale: float = 0.5      # segment at this fraction of the frame size (speed)
+
+
+@dataclass
+class Evidence:
+    core: np.ndarray   # (H, W) uint8 0/1
+    tool: np.ndarray   # (H, W) uint8 0/1, core + underside + broad highlights
+    level: np.ndarray  # (H, W) uint8 mean of R, G, B
+    pad_level: np.ndarray  # (H, W) uint8 local pad brightness (same scale)
+
+
+@dataclass
+class Region:
+    """A candidate tool region as a crop: ``mask`` covers rows ``y0:y0+h``, cols ``x0:x0+w``."""
+
+    mask: np.ndarray  # (h, w) bool
+    y0: int
+    x0: int
+    on_border: bool
+
+    def full(self, size_hw: tuple[int, int]) -> np.ndarray:
+        out = np.zeros(size_hw, bool)
+        h, w = self.mask.shape
+        out[self.y0:self.y0 + h, self.x0:self.x0 + w] = self.mask
+        return out
+
+    def window(self, image: np.ndarray) -> np.ndarray:
+        h, w = self.mask.shape
+        return image[self.y0:self.y0 + h, self.x0:self.x0 + w]
+
+
+def _ellipse(d: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+
+
+def _ratio_below(a: np.ndarray, bc_mean: np.ndarray, frac: float) -> np.ndarray:
+    """``a - bc_mean < frac * (a + 2 bc_mean + 30)`` as uint8 0/255 (saturating uint8 maths).
+
+    With ``a = R`` and ``bc_mean = (G+B)/2`` this is "red-ness below ``frac``"; with
+    ``a = B`` and ``bc_mean = (R+G)/2`` "blue-ness below ``frac``".
+    """
+    score = cv2.addWeighted(a, 1.0 - frac, bc_mean, -(1.0 + 2.0 * frac), 128.0 - 30.0 * frac)
+    return cv2.compare(score, 128, cv2.CMP_LT)
+
+
+def tool_evidence(rgb: np.ndarray, p: ClassicalParams = ClassicalParams()) -> Evidence:
+    """Per-pixel tool evidence for one ``(H, W, 3)`` uint8 RGB frame.
+
+    Chromaticities are ratios to ``R + G + B + 30``: red-ness ``R - (G+B)/2`` and blue-ness
+    ``B - (R+G)/2``; the pad's red-ness is the median over a sparse grid of the frame.
+    """
+    h, w = rgb.shape[:2]
+    sub = rgb[::8, ::8].astype(np.float32)
+    pad_red = float(np.median((sub[..., 0] - 0.5 * (sub[..., 1] + sub[..., 2])) / (sub.sum(-1) + 30.0)))
+    pad_red = max(pad_red, 1e-3)
+    r, g, b = cv2.split(rgb)
+    gb, rg = cv2.addWeighted(g, 0.5, b, 0.5, 0.0), cv2.addWeighted(r, 0.5, g, 0.5, 0.0)
+    neutral_chroma = _ratio_below(r, gb, p.neutral_frac * pad_red)
+    not_red = _ratio_below(r, gb, p.dark_red_frac * pad_red)  # the incision is darker AND redder
+    not_blue = _ratio_below(b, rg, p.blue_max)
+    core_blue = _ratio_below(b, rg, p.core_blue_max)
+    level = cv2.addWeighted(rg, 2.0 / 3.0, b, 1.0 / 3.0, 0.0)
+    neutral_any = cv2.bitwise_and(neutral_chroma, not_blue)
+    not_bright = cv2.compare(level, p.bright_level, cv2.CMP_LT)
+    neutral = cv2.bitwise_and(neutral_any, not_bright)
+    # Local pad brightness: a low-resolution average of pixels that do not look like tool.
+    sw, sh = max(w // 8, 1), max(h // 8, 1)
+    weight = (cv2.resize(neutral, (sw, sh), interpolation=cv2.INTER_AREA) < 13).astype(np.float32)
+    small = cv2.resize(level, (sw, sh), interpolation=cv2.INTER_AREA).astype(np.float32)
+    pad_small = cv2.GaussianBlur(small * weight, (0, 0), 3) / (cv2.GaussianBlur(weight, (0, 0), 3) + 1e-4)
+
+    def thr(frac: float) -> np.ndarray:
+        return cv2.resize(np.clip(frac * pad_small, 0, 255).astype(np.uint8), (w, h), interpolation=cv2.INTER_LINEAR)
+
+    dark = cv2.bitwise_and(cv2.compare(level, thr(p.dark_ratio), cv2.CMP_LT), not_red)
+    core = cv2.bitwise_and(cv2.bitwise_or(neutral, dark), core_blue)
+    if p.open_px > 1:
+        core = cv2.morphologyEx(core, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    near = cv2.dilate(core, _ellipse(2 * p.grow_px + 1))
+    weak = cv2.bitwise_and(cv2.bitwise_and(cv2.compare(level, thr(p.weak_ratio), cv2.CMP_LT), core_blue),
+                           cv2.bitwise_and(not_red, near))
+    # Highlights (specular stripes) count where broad; thin bright wire (the needle) does not.
+    bright = cv2.morphologyEx(cv2.bitwise_and(neutral_any, cv2.bitwise_not(not_bright)), cv2.MORPH_OPEN,
+                              _ellipse(p.bright_open_px))
+    tool = cv2.bitwise_or(cv2.bitwise_or(core, weak), bright)
+    return Evidence(core=core // 255, tool=tool // 255, level=level, pad_level=thr(1.0))
+
+
+def _fill_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
+    """Fill enclosed background pockets up to ``max_area`` pixels (highlights in the metal)."""
+    inv = (~mask).astype(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+    if n <= 2:
+        return mask
+    h, w = mask.shape
+    x, y, bw, bh, area = stats.T
+    hole = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h) & (area <= max_area)
+    hole[0] = False
+    return mask | hole[lab]
+
+
+def _max_radius(mask: np.ndarray) -> float:
+    padded = cv2.copyMakeBorder(mask.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    return float(cv2.distanceTransform(padded, cv2.DIST_L2, 3).max())
+
+
+def tool_components(
+    evidence: Evidence, previous: dict[str, np.ndarray | None], p: ClassicalParams = ClassicalParams()
+) -> list[Region]:
+    """Candidate tool regions: large, and entering from the border or tracked."""
+    h, w = evidence.tool.shape
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(evidence.tool, connectivity=8)
+    x, y, bw, bh, area = stats.T
+    on_border = (x <= 1) | (y <= 1) | (x + bw >= w - 1) | (y + bh >= h - 1)
+    big = area >= p.min_area_px
+    keep = big & on_border
+    prev = [m for m in previous.values() if m is not None]
+    if prev:
+        prev_any = prev[0] if len(prev) == 1 else (prev[0] | prev[1])
+        tracked = np.bincount(lab[prev_any], minlength=n) > 0.3 * area
+        keep |= big & tracked
+    keep[0] = False
+    regions, radii = [], []
+    for i in np.nonzero(keep)[0]:
+        x0, y0 = int(x[i]), int(y[i])
+        sub = lab[y0:y0 + bh[i], x0:x0 + bw[i]] == i
+        sub = _fill_holes(sub, p.hole_max_px)
+        regions.append(Region(mask=sub, y0=y0, x0=x0, on_border=bool(on_border[i])))
+        radii.append(_max_radius(sub))
+    # A tracked piece away from the border must be as thick as a shaft (not a dropped needle).
+    shaft_r = max((r for reg, r in zip(regions, radii) if reg.on_border), default=0.0)
+    out = []
+    for reg, radius in zip(regions, radii):
+        ref = radius if reg.on_border else max(radius, shaft_r)
+        if not reg.on_border and radius < p.thin_frac * ref:
+            continue
+        reg.mask = _prune_thin(reg, ref, p, evidence)
+        if int(reg.mask.sum()) >= p.min_area_px:
+            out.append(reg)
+    return out
+
+
+def _prune_thin(reg: Region, radius: float, p: ClassicalParams, evidence: Evidence) -> np.ndarray:
+    """Cut off the needle wire, keep the jaws.
+
+    Thin branches are what an opening scaled to the shaft radius removes: the jaws, the
+    needle's wire and thread still attached. An instrument's jaw is ~2.7x as thick as the
+    wire (2.2 vs 0.8 mm), so branches thinner than ``wire_frac`` of the thickest branch
+    are wire and go; the rest stay.
+    """
+    sub = cv2.copyMakeBorder(reg.mask.astype(np.uint8), 2, 2, 2, 2, cv2.BORDER_CONSTANT, value=0)
+    d = max(p.open_px, int(round(p.thin_frac * radius)) | 1)
+    opened = cv2.morphologyEx(sub, cv2.MORPH_OPEN, _ellipse(d))
+    thin = cv2.bitwise_and(sub, cv2.bitwise_not(opened) & 1)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(thin, connectivity=8)
+    if n > 1:
+        # The wire hangs off the jaws (one branch): open the branches at the jaws' scale.
+        jaw_r = float(cv2.distanceTransform(thin, cv2.DIST_L2, 3).max())
+        d2 = max(p.open_px, int(round(2.0 * p.wire_frac * jaw_r)) | 1)
+        opened = opened | cv2.morphologyEx(thin, cv2.MORPH_OPEN, _ellipse(d2))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] >= p.min_area_px
+    big[0] = False
+    return big[lab][2:-2, 2:-2]
+
+
+def _border_contacts(mask: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` xy of a full-frame mask's pixels on the frame border."""
+    h, w = mask.shape
+    top, bottom = np.nonzero(mask[0])[0], np.nonzero(mask[-1])[0]
+    left, right = np.nonzero(mask[:, 0])[0], np.nonzero(mask[:, -1])[0]
+    xs = np.concatenate([top, bottom, np.zeros(len(left)), np.full(len(right), w - 1)])
+    ys = np.concatenate([np.zeros(len(top)), np.full(len(bottom), h - 1), left, right])
+    return np.stack([xs, ys], axis=1).astype(np.float64)
+
+
+def _split_crossing(comp: np.ndarray, contacts: np.ndarray, gap: float) -> list[np.ndarray] | None:
+    """Two tools in one region: split it by a watershed from its two entries."""
+    if len(contacts) < 2:
+        return None
+    order = np.argsort(contacts[:, 0] + 1e-3 * contacts[:, 1])
+    pts = contacts[order]
+    jumps = np.hypot(*np.diff(pts, axis=0).T)
+    k = int(np.argmax(jumps)) if len(jumps) else -1
+    if k < 0 or jumps[k] < gap:
+        return None
+    from skimage.segmentation import watershed
+
+    markers = np.zeros(comp.shape, np.int32)
+    for label, group in ((1, pts[: k + 1]), (2, pts[k + 1:])):
+        gx, gy = group.astype(int).T
+        markers[gy, gx] = label
+    dist = cv2.distanceTransform(comp.astype(np.uint8), cv2.DIST_L2, 3)
+    ws = watershed(-dist, markers, mask=comp)
+    parts = [ws == 1, ws == 2]
+    return parts if all(p.any() for p in parts) else None
+
+
+def _split_by_previous(reg: Region, previous: dict[str, np.ndarray | None], min_px: int) -> dict[str, np.ndarray] | None:
+    """A region covering both tools' previous masks: each pixel goes to the nearer one."""
+    prev = {t: reg.window(m) for t, m in previous.items() if m is not None}
+    if len(prev) < 2 or any(np.count_nonzero(reg.mask & m) < min_px for m in prev.values()):
+        return None
+    dist = {t: cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for t, m in prev.items()}
+    left_nearer = dist["left"] <= dist["right"]
+    return {"left": reg.mask & left_nearer, "right": reg.mask & ~left_nearer}
+
+
+def assign_tools(
+    regions: list[Region], previous: dict[str, np.ndarray | None], size_wh: tuple[int, int], p: ClassicalParams
+) -> tuple[dict[str, np.ndarray | None], dict[str, Any]]:
+    """Left/right masks from candidate regions (see the module docstring)."""
+    w, h = size_wh
+    notes: dict[str, Any] = {}
+    out: dict[str, np.ndarray | None] = {t: None for t in TOOLS}
+
+    def put(tool: str, mask: np.ndarray) -> None:
+        out[tool] = mask if out[tool] is None else (out[tool] | mask)
+
+    for reg in regions:
+        by_prev = _split_by_previous(reg, previous, p.min_area_px)
+        if by_prev is not None:
+            notes["split_crossing"] = True
+            for tool, part in by_prev.items():
+                put(tool, Region(part, reg.y0, reg.x0, reg.on_border).full((h, w)))
+            continue
+        full = reg.full((h, w))
+        contacts = _border_contacts(full)
+        split = _split_crossing(full, contacts, p.split_gap_px * w / 640.0) if reg.on_border else None
+        if split:
+            notes["split_crossing"] = True
+        for piece in split or [full]:
+            overlaps = {t: int(np.count_nonzero(piece & m)) for t, m in previous.items() if m is not None}
+            if overlaps and max(overlaps.values()) > 0:
+                tool = max(overlaps, key=overlaps.get)
+            else:
+                pts = _border_contacts(piece) if split else contacts
+                cx = pts[:, 0].mean() if len(pts) else reg.x0 + np.nonzero(reg.mask)[1].mean()
+                tool = "left" if cx < w / 2 else "right"
+            put(tool, piece)
+    return out, notes
+
+
+class ClassicalProposer(Proposer):
+    """Appearance + shaft geometry + entry from the border + temporal consistency."""
+
+    name = "classical"
+    version = 1
+
+    def __init__(self, *, tip_rule: str = DEFAULT_TIP_RULE, **overrides: Any) -> None:
+        if tip_rule not in TIP_RULES:
+            raise ValueError(f"unknown tip rule {tip_rule!r}; choose one of {', '.join(TIP_RULES)}")
+        fields = set(ClassicalParams.__dataclass_fields__)
+        bad = sorted(set(overrides) - fields)
+        if bad:
+            raise ValueError(f"unknown classical option(s) {', '.join(bad)}; known: {', '.join(sorted(fields))}")
+        self.p = ClassicalParams(**overrides)
+        super().__init__(tip_rule=tip_rule, **asdict(self.p))
+        self.tip_rule = tip_rule
+
+    def _work_params(self) -> ClassicalParams:
+        """Pixel lengths and areas for the working resolution (all options are full-size)."""
+        s = self.p.work_scale
+        odd = lambda v: max(1, int(round(v * s)) | 1)  # noqa: E731
+        return replace(self.p, grow_px=max(1, int(round(self.p.grow_px * s))), bright_open_px=odd(self.p.bright_open_px),
+                       open_px=odd(self.p.open_px), min_area_px=max(1, int(self.p.min_area_px * s * s)),
+                       hole_max_px=max(1, int(self.p.hole_max_px * s * s)))
+
+    def reset_state(self, previous: dict | None) -> None:
+        self._prev_small: dict[str, np.ndarray | None] | None = None  # last frame, working size
+
+    def propose_tools(self, index: int, rgb: np.ndarray) -> dict[str, ToolResult]:
+        h, w = rgb.shape[:2]
+        s = self.p.work_scale
+        if not 0.1 <= s <= 1.0:
+            raise ValueError(f"work_scale must lie in 0.1..1, got {s}")
+        sw, sh = max(1, int(round(w * s))), max(1, int(round(h * s)))
+        small = rgb if (sw, sh) == (w, h) else cv2.resize(rgb, (sw, sh), interpolation=cv2.INTER_AREA)
+        wp = self._work_params()
+        prev = getattr(self, "_prev_small", None)
+        if prev is None:  # first frame of a video, or resumed: scale the handed-over masks
+            prev = {t: _resize_mask(self.previous(t)[0], (sh, sw)) for t in TOOLS}
+        ev = tool_evidence(small, wp)
+        masks, notes = assign_tools(tool_components(ev, prev, wp), prev, (sw, sh), wp)
+        self._prev_small = masks
+        sx, sy = w / sw, h / sh
+        out = {}
+        for tool in TOOLS:
+            m_small = masks[tool]
+            if m_small is None:
+                out[tool] = ToolResult(mask=None, score=0.0, flags=dict(notes))
+                continue
+            area = int(np.count_nonzero(m_small))
+            core_frac = float(np.count_nonzero(ev.core[m_small])) / area if area else 0.0
+            size = min(1.0, area / (4.0 * wp.min_area_px))
+            tip = mask_to_tip_xy(m_small, tool, self.tip_rule)  # lengths scale with the width
+            if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
+                tip = ((tip[0] + 0.5) * sx - 0.5, (tip[1] + 0.5) * sy - 0.5)
+            out[tool] = ToolResult(mask=_resize_mask(m_small, (h, w)), tip_xy=tip,
+                                   score=round(core_frac * size, 4), flags=dict(notes))
+        return out
+
+
+def _resize_mask(mask: np.ndarray | None, size_hw: tuple[int, int]) -> np.ndarray | None:
+    """Smooth (bilinear, then threshold) resize of a bool mask."""
+    if mask is None or mask.shape == size_hw:
+        return mask
+    up = cv2.resize(mask.astype(np.uint8) * 255, (size_hw[1], size_hw[0]), interpolation=cv2.INTER_LINEAR)
+    return up > 127

@@ -1,0 +1,232 @@
+"""Running a proposer over stored videos: a recorded, resumable run into the store.
+
+- **The run**: one ``Run`` row per (proposer, params, model ids with revisions, prompt).
+  Rerunning the same proposer with the same options continues that run instead of
+  starting a new one; ``new_run=True`` forces a fresh run.
+- **Atomic frames**: each frame's two labels (and the run's ``frames_done``) are written
+  with :func:`labeltool.store.labels.apply_proposal` in one write transaction; models run
+  outside any transaction. A run killed at any moment leaves whole frames only.
+- **Resume**: the frames to do are the frames without a proposal of this run
+  (:func:`frames_to_do`, the one function a multi-worker claim will replace). Where
+  processing starts part-way through a video, the proposer is handed the run's own labels
+  of the frame before, so temporal flags and tracking continue as if never stopped.
+- Human labels are never overwritten: ``apply_proposal`` keeps them and stores the
+  proposal only.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import time
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from labeltool import __version__
+from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
+from labeltool.record import LabelRecord
+from labeltool.store import Store
+from labeltool.store.labels import apply_proposal
+from labeltool.store.models import Frame, FrameImage, Proposal, Run, Video, utcnow
+from labeltool.store.videos import decode_jpeg_rgb, get_video, list_videos
+
+READ_CHUNK = 16  # frames decoded per read transaction
+
+
+@dataclass
+class RunSummary:
+    """What one call of :func:`run_proposer` did."""
+
+    run_id: int
+    proposer: str
+    resumed: bool
+    videos: list[str]
+    frames_done: int = 0          # frames written by this call
+    frames_skipped: int = 0       # frames this run had already done
+    outcomes: Counter = field(default_factory=Counter)  # apply_proposal results per tool label
+    seconds: float = 0.0
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.frames_done / self.seconds if self.seconds > 0 else 0.0
+
+    def lines(self) -> list[str]:
+        how = "continued" if self.resumed else "started"
+        out = [
+            f"run {self.run_id} ({self.proposer}) {how}: {self.frames_done} frames proposed, "
+            f"{self.frames_skipped} already done, {len(self.videos)} videos, {self.frames_per_s:.1f} frames/s"
+        ]
+        if self.outcomes:
+            out.append("labels: " + ", ".join(f"{k} {v}" for k, v in sorted(self.outcomes.items())))
+        if self.outcomes.get("kept-human"):
+            out.append(f"{self.outcomes['kept-human']} human-edited labels kept; their proposals are stored as proposals only")
+        return out
+
+
+def code_version() -> str:
+    """``<labeltool version>+g<git short sha>`` when run from a git checkout, else the version."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        sha = ""
+    return f"{__version__}+g{sha}"[:64] if sha else __version__
+
+
+def run_identity(proposer: Proposer) -> dict[str, Any]:
+    return {"proposer": proposer.name, "params": proposer.params, "model_ids": proposer.model_ids,
+            "prompt": proposer.prompt}
+
+
+def find_run(session: Session, proposer: Proposer) -> Run | None:
+    """The newest run with the same proposer, params, model ids and prompt."""
+    ident = run_identity(proposer)
+    for run in session.scalars(select(Run).where(Run.proposer == proposer.name).order_by(Run.id.desc())):
+        if (run.params or {}) == ident["params"] and (run.model_ids or {}) == ident["model_ids"] and run.prompt == ident["prompt"]:
+            return run
+    return None
+
+
+def open_run(store: Store, proposer: Proposer, *, new_run: bool = False) -> tuple[int, bool]:
+    """``(run_id, resumed)``: the matching run set back to running, or a new one."""
+
+    def _open(session: Session) -> tuple[int, bool]:
+        run = None if new_run else find_run(session, proposer)
+        if run is not None:
+            run.status, run.finished_at, run.host = "running", None, socket.gethostname()[:255]
+            return run.id, True
+        ident = run_identity(proposer)
+        run = Run(proposer=proposer.name, model_ids=ident["model_ids"], prompt=ident["prompt"],
+                  params=ident["params"], code_version=code_version(), status="running",
+                  started_at=utcnow(), frames_done=0, host=socket.gethostname()[:255])
+        session.add(run)
+        session.flush()
+        return run.id, False
+
+    return store.write(_open)
+
+
+def frames_to_do(session: Session, run_id: int, video_id: int) -> list[tuple[int, int]]:
+    """``(frame_id, index)`` of the video's frames without a proposal of this run, in order."""
+    done = select(Proposal.frame_id).where(Proposal.run_id == run_id).distinct()
+    rows = session.execute(
+        select(Frame.id, Frame.index)
+        .where(Frame.video_id == video_id, Frame.id.not_in(done))
+        .order_by(Frame.index)
+    ).all()
+    return [(int(a), int(b)) for a, b in rows]
+
+
+def previous_labels(session: Session, run_id: int, video_id: int, index: int) -> FrameLabels | None:
+    """This run's labels of frame ``index`` of the video (None when there are none)."""
+    if index < 0:
+        return None
+    rows = session.execute(
+        select(Proposal).join(Frame, Frame.id == Proposal.frame_id)
+        .where(Proposal.run_id == run_id, Frame.video_id == video_id, Frame.index == index)
+    ).scalars().all()
+    if not rows:
+        return None
+    return {p.tool: LabelRecord.from_payload(p.payload) for p in rows}
+
+
+def _contiguous(todo: list[tuple[int, int]]) -> Iterator[list[tuple[int, int]]]:
+    block: list[tuple[int, int]] = []
+    for item in todo:
+        if block and item[1] != block[-1][1] + 1:
+            yield block
+            block = []
+        block.append(item)
+    if block:
+        yield block
+
+
+def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, np.ndarray]]:
+    ids = {fid: idx for fid, idx in block}
+    order = [fid for fid, _ in block]
+    for start in range(0, len(order), READ_CHUNK):
+        chunk = order[start:start + READ_CHUNK]
+        blobs = store.read(lambda s: dict(s.execute(select(FrameImage.frame_id, FrameImage.jpeg).where(FrameImage.frame_id.in_(chunk))).all()))
+        for fid in chunk:
+            yield ids[fid], decode_jpeg_rgb(blobs[fid])
+
+
+def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) -> list[str]:
+    def _tx(session: Session) -> list[str]:
+        results = [apply_proposal(session, rec, frame_id=frame_id, run_id=run_id) for rec in labels.values()]
+        if any(r != "duplicate" for r in results):
+            session.execute(update(Run).where(Run.id == run_id).values(frames_done=Run.frames_done + 1))
+        return results
+
+    return store.write(_tx)
+
+
+def run_proposer(
+    store: Store,
+    proposer: Proposer,
+    *,
+    videos: Sequence[str] | None = None,
+    new_run: bool = False,
+    progress: bool = False,
+    max_frames: int | None = None,
+) -> RunSummary:
+    """Propose labels for every frame of ``videos`` (default: all) that this run lacks."""
+    from tqdm import tqdm
+
+    def _plan(session: Session) -> list[tuple[Video, list[tuple[int, int]], int]]:
+        chosen = [get_video(session, v) for v in videos] if videos else list_videos(session)
+        return [(v, frames_to_do(session, run_id, v.id), v.frame_count) for v in chosen]
+
+    run_id, resumed = open_run(store, proposer, new_run=new_run)
+    plan = store.read(_plan)
+    summary = RunSummary(run_id=run_id, proposer=proposer.name, resumed=resumed, videos=[v.name for v, _, _ in plan])
+    total = sum(len(todo) for _, todo, _ in plan)
+    summary.frames_skipped = sum(n - len(todo) for _, todo, n in plan)
+    if max_frames is not None:
+        total = min(total, max_frames)
+    bar = tqdm(total=total, unit="frame", desc=f"propose {proposer.name}", disable=not progress, smoothing=0.1)
+    t0 = time.perf_counter()
+    status = "failed"
+    try:
+        for video, todo, _ in plan:
+            info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
+                             fps=video.stored_fps, frame_count=video.frame_count)
+            for block in _contiguous(todo):
+                if max_frames is not None and summary.frames_done >= max_frames:
+                    break
+                first = block[0][1]
+                proposer.start_video(info, store.read(lambda s: previous_labels(s, run_id, video.id, first - 1)))
+                frame_ids = {idx: fid for fid, idx in block}
+                for index, labels in proposer.propose(_decoded(store, block)):
+                    summary.outcomes.update(_write_frame(store, run_id, frame_ids[index], labels))
+                    summary.frames_done += 1
+                    bar.update(1)
+                    if max_frames is not None and summary.frames_done >= max_frames:
+                        break
+        status = "finished" if _all_done(store, run_id, plan) else "running"  # running = resumable
+    finally:
+        bar.close()
+        summary.seconds = time.perf_counter() - t0
+        store.write(lambda s: s.execute(
+            update(Run).where(Run.id == run_id).values(
+                status=status, finished_at=utcnow() if status == "finished" else None)
+        ))
+    return summary
+
+
+def _all_done(store: Store, run_id: int, plan: list) -> bool:
+    return store.read(lambda s: all(not frames_to_do(s, run_id, v.id) for v, _, _ in plan))
+
+
+def run_frames_count(session: Session, run_id: int) -> int:
+    """Distinct frames with a proposal of the run (what ``frames_done`` counts)."""
+    return int(session.scalar(select(func.count(func.distinct(Proposal.frame_id))).where(Proposal.run_id == run_id)) or 0)

@@ -1,0 +1,132 @@
+"""The classical proposer into a real store: rows, provenance, flags, human edits, resume."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from sqlalchemy import func, select
+
+from labeltool.masks import mask_iou
+from labeltool.propose.hub import ProposerError
+from labeltool.propose.registry import build_proposer
+from labeltool.propose.runner import run_proposer
+from labeltool.record import LabelStatus
+from labeltool.store import Store
+from labeltool.store.labels import get_label, save_label
+from labeltool.store.models import Frame, Label, Proposal, Run
+from labeltool.store.users import add_user
+from labeltool.store.videos import list_videos
+from labeltool.synth import load_ground_truth
+
+
+def _count(store, model, *where):
+    return store.read(lambda s: s.scalar(select(func.count()).select_from(model).where(*where)))
+
+
+@pytest.fixture(scope="module")
+def proposed_db(tmp_path_factory, ingested_db):
+    """The ingested synthetic store after one classical run (seed 11: never tuned on)."""
+    import sqlite3
+
+    path = tmp_path_factory.mktemp("proposed") / "store.db"
+    src, dst = sqlite3.connect(ingested_db), sqlite3.connect(path)
+    src.backup(dst)
+    src.close(), dst.close()
+    store = Store.open(f"sqlite:///{path}")
+    summary = run_proposer(store, build_proposer("classical"))
+    assert summary.frames_done == _count(store, Frame)
+    store.close()
+    return path
+
+
+@pytest.fixture
+def proposed(proposed_db):
+    store = Store.open(f"sqlite:///{proposed_db}")
+    yield store
+    store.close()
+
+
+def test_run_is_recorded_with_provenance_and_flags(proposed):
+    frames = _count(proposed, Frame)
+    assert _count(proposed, Label) == 2 * frames and _count(proposed, Proposal) == 2 * frames
+    run = proposed.read(lambda s: s.scalars(select(Run)).one())
+    assert run.proposer == "classical" and run.status == "finished" and run.finished_at is not None
+    assert run.code_version.startswith("0.1.0") and run.params
+    labels = proposed.read(lambda s: list(s.scalars(select(Label))))
+    assert {lab.source for lab in labels} == {"classical"} and {lab.run_id for lab in labels} == {run.id}
+    assert all(lab.status == "proposed" and lab.version == 1 for lab in labels)
+    for key in ("tool_missing", "iou_prev", "tip_jump_px"):
+        assert all(key in lab.flags for lab in labels), key
+    scores = [lab.score for lab in labels if lab.score is not None]
+    assert scores and all(0.0 <= s <= 1.0 for s in scores)
+
+
+def test_classical_masks_reach_the_accuracy_target(proposed, synth_dir):
+    """Median mask IoU >= 0.80 per tool on videos of a seed the proposer was not tuned on."""
+    ious: dict[str, list[float]] = {"left": [], "right": []}
+    rows = proposed.read(lambda s: [(v.name, [(f.id, f.source_index) for f in v.frames]) for v in list_videos(s)])
+    for name, frames in rows:
+        gt = load_ground_truth(synth_dir, name)
+        for fid, src in frames:
+            for ti, tool in enumerate(("left", "right")):
+                truth = gt.mask(src, ti)
+                if truth.sum() < 50:  # tool (nearly) out of frame
+                    continue
+                rec = proposed.read(lambda s: get_label(s, fid, tool))
+                ious[tool].append(mask_iou(rec.mask, truth))
+    for tool, values in ious.items():
+        assert len(values) > 50
+        assert np.median(values) >= 0.80, (tool, np.median(values))
+
+
+def test_rerun_continues_and_never_replaces_human_edits(proposed):
+    fid = proposed.read(lambda s: s.scalar(select(Frame.id).order_by(Frame.id)))
+    user = proposed.write(lambda s: add_user(s, "ana", "resident", "password1")).id
+    current = proposed.read(lambda s: get_label(s, fid, "left"))
+    fixed = current.with_changes(status=LabelStatus.ACCEPTED, source="human", score=None)
+    proposed.write(lambda s: save_label(s, fixed, frame_id=fid, expected_version=current.version, user_id=user))
+
+    again = run_proposer(proposed, build_proposer("classical"))
+    assert again.resumed and again.frames_done == 0 and again.frames_skipped == _count(proposed, Frame)
+
+    fresh = run_proposer(proposed, build_proposer("classical"), new_run=True)
+    assert fresh.outcomes.get("kept-human") == 1
+    kept = proposed.read(lambda s: get_label(s, fid, "left"))
+    assert kept.status is LabelStatus.ACCEPTED and kept.author == "ana"
+    assert _count(proposed, Proposal, Proposal.frame_id == fid, Proposal.tool == "left") == 2
+
+
+def test_unknown_proposer_and_options_are_clear_errors():
+    with pytest.raises(ProposerError, match="unknown proposer 'magic'; choose one of"):
+        build_proposer("magic")
+    with pytest.raises(ProposerError, match="tip rule|does not take"):
+        build_proposer("classical", tip_rule="nowhere")
+
+
+def test_sigkill_mid_run_then_rerun_completes_without_duplicates(ingested_store):
+    url = ingested_store.url.replace("***", "")
+    cmd = [sys.executable, "-m", "labeltool.cli", "--db", url, "propose", "--proposer", "classical"]
+    total = _count(ingested_store, Frame)
+    for delay_frames in (5, 40):
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        while _count(ingested_store, Proposal) < 2 * delay_frames and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+        n = _count(ingested_store, Proposal)
+        assert n % 2 == 0 and n < 2 * total  # whole frames only: both tools commit together
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "continued" in done.stdout
+    assert _count(ingested_store, Proposal) == 2 * total
+    assert _count(ingested_store, Run) == 1
+    dupes = ingested_store.read(lambda s: s.execute(
+        select(Proposal.frame_id, Proposal.tool, func.count()).group_by(Proposal.frame_id, Proposal.tool)
+        .having(func.count() > 1)).all())
+    assert dupes == []
