@@ -26,13 +26,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, select, update
+from sqlalchemy import func, select, text, update
 from sqlalchemy.orm import Session
 
 from labeltool import __version__
 from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
 from labeltool.record import LabelRecord
-from labeltool.store import Store
+from labeltool.store import Store, claims
 from labeltool.store.labels import apply_proposal
 from labeltool.store.models import Frame, FrameImage, Proposal, Run, Video, utcnow
 from labeltool.store.videos import decode_jpeg_rgb, get_video, list_videos
@@ -100,6 +100,8 @@ def open_run(store: Store, proposer: Proposer, *, new_run: bool = False) -> tupl
     """``(run_id, resumed)``: the matching run set back to running, or a new one."""
 
     def _open(session: Session) -> tuple[int, bool]:
+        if session.get_bind().dialect.name == "postgresql":  # workers opening at once share one run
+            session.execute(text("SELECT pg_advisory_xact_lock(7860002)"))
         run = None if new_run else find_run(session, proposer)
         if run is not None:
             run.status, run.finished_at, run.host = "running", None, socket.gethostname()[:255]
@@ -170,6 +172,9 @@ def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) 
     return store.write(_tx)
 
 
+RENEW_EVERY_FRAMES = 25
+
+
 def run_proposer(
     store: Store,
     proposer: Proposer,
@@ -178,6 +183,7 @@ def run_proposer(
     new_run: bool = False,
     progress: bool = False,
     max_frames: int | None = None,
+    claim_ttl_s: float = claims.DEFAULT_TTL_S,
 ) -> RunSummary:
     """Propose labels for every frame of ``videos`` (default: all) that this run lacks."""
     from tqdm import tqdm
@@ -196,8 +202,14 @@ def run_proposer(
     bar = tqdm(total=total, unit="frame", desc=f"propose {proposer.name}", disable=not progress, smoothing=0.1)
     t0 = time.perf_counter()
     status = "failed"
+    worker = claims.worker_name()
+    videos_by_id = {v.id: v for v, _, _ in plan}
+    claims.ensure_claims(store, run_id, list(videos_by_id))
     try:
-        for video, todo, _ in plan:
+        # Videos are claimed one at a time, so several workers can share a run (store/claims.py).
+        while (claim := claims.claim_next(store, run_id, list(videos_by_id), worker, claim_ttl_s)) is not None:
+            video = videos_by_id[claim.video_id]
+            todo = store.read(lambda s: frames_to_do(s, run_id, video.id))
             info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
                              fps=video.stored_fps, frame_count=video.frame_count)
             for block in _contiguous(todo):
@@ -210,8 +222,13 @@ def run_proposer(
                     summary.outcomes.update(_write_frame(store, run_id, frame_ids[index], labels))
                     summary.frames_done += 1
                     bar.update(1)
+                    if summary.frames_done % RENEW_EVERY_FRAMES == 0:
+                        claims.renew(store, claim.id, worker, claim_ttl_s)
                     if max_frames is not None and summary.frames_done >= max_frames:
                         break
+            if max_frames is not None and summary.frames_done >= max_frames:
+                break  # the claim expires; a later run takes the rest of this video
+            claims.finish(store, claim.id, worker)
         status = "finished" if _all_done(store, run_id, plan) else "running"  # running = resumable
     finally:
         bar.close()
