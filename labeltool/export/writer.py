@@ -24,6 +24,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from labeltool.export.selection import ExportError
+from labeltool.store.claims import pid_alive
 
 ROOT_ENV = "LABELTOOL_EXPORT_ROOT"
 MANIFEST_NAME = "manifest.json"
@@ -90,13 +91,7 @@ def _writer_alive(folder: Path) -> bool:
         pid = int((folder / _OWNER).read_text())
     except (OSError, ValueError):
         return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    return pid_alive(pid)
 
 
 def recover_stale(final: Path) -> None:

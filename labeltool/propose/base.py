@@ -143,8 +143,9 @@ class Proposer(ABC):
         for index, rgb in frames:
             yield index, self.finish_frame(self.propose_tools(index, rgb), rgb.shape[:2])
 
+    @abstractmethod
     def propose_tools(self, index: int, rgb: np.ndarray) -> dict[str, ToolResult]:
-        raise NotImplementedError(f"{type(self).__name__} must implement propose_tools or propose")
+        """One frame's raw result per tool (mask and tip); :meth:`propose` adds flags and scores."""
 
     def previous(self, tool: str) -> tuple[np.ndarray | None, tuple[float, float] | None]:
         """The previous frame's ``(mask or None, tip or None)`` of a tool."""

@@ -51,6 +51,7 @@ class ClassicalParams:
     grow_px: int = 9
     thin_frac: float = 0.25      # opening diameter / widest shaft radius: finds thin branches
     wire_frac: float = 0.6       # thinner than this fraction of the jaws' width = needle wire
+    reach_frac: float = 0.0      # thin parts further than this x the opening from the body go
     bright_open_px: int = 5
     open_px: int = 3
     min_area_px: int = 300
@@ -215,7 +216,13 @@ def _prune_thin(reg: Region, radius: float, p: ClassicalParams, evidence: Eviden
         # The wire hangs off the jaws (one branch): open the branches at the jaws' scale.
         jaw_r = float(cv2.distanceTransform(thin, cv2.DIST_L2, 3).max())
         d2 = max(p.open_px, int(round(2.0 * p.wire_frac * jaw_r)) | 1)
-        opened = opened | cv2.morphologyEx(thin, cv2.MORPH_OPEN, _ellipse(d2))
+        kept = cv2.morphologyEx(thin, cv2.MORPH_OPEN, _ellipse(d2))
+        if p.reach_frac > 0:  # jaws are short: drop thin parts further than this from the body
+            near = opened.copy()
+            for _ in range(max(1, int(round(p.reach_frac * d)))):
+                near = cv2.dilate(near, np.ones((3, 3), np.uint8)) & sub
+            kept &= near
+        opened = opened | kept
     n, lab, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
     big = stats[:, cv2.CC_STAT_AREA] >= p.min_area_px
     big[0] = False

@@ -29,7 +29,8 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"[:255]
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id runs on this machine."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -49,7 +50,7 @@ def release_dead_local(store: Store, run_id: int) -> int:
         n = 0
         for row in session.scalars(select(WorkClaim).where(WorkClaim.run_id == run_id, WorkClaim.status == "claimed")):
             owner_host, _, pid = (row.worker or "").rpartition(":")
-            if owner_host == host and pid.isdigit() and not _pid_alive(int(pid)):
+            if owner_host == host and pid.isdigit() and not pid_alive(int(pid)):
                 row.status, row.worker, row.expires_at = "open", None, None
                 n += 1
         return n

@@ -8,6 +8,7 @@ store's ``depth_cache`` table so an evaluation never recomputes them.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +33,7 @@ class FrameRef:
     intrinsics: Intrinsics | None = None
 
 
-class DepthBackend:
+class DepthBackend(ABC):
     """Base class: subclasses set the attributes and implement :meth:`predict`."""
 
     name: str = ""
@@ -44,9 +45,9 @@ class DepthBackend:
     batch_size: int = 4
     description: str = ""
 
+    @abstractmethod
     def predict(self, frames: list[FrameRef], rgbs: list[np.ndarray | None]) -> list[np.ndarray]:
         """Depth maps ``(H, W)`` float32 at each frame's ``size_wh`` (``rgbs`` are RGB uint8)."""
-        raise NotImplementedError
 
     def postscale(self, frame: FrameRef) -> float:
         """Factor applied to cached values when read (1.0 unless the cache is canonical)."""
