@@ -31,11 +31,14 @@ def test_sigkill_during_export(accepted_db, tmp_path):
     db = copy_db(accepted_db, tmp_path / "store.db")
     out = tmp_path / "exports" / "yolo"
     cmd = [sys.executable, "-m", "labeltool.cli", "--db", f"sqlite:///{db}", "export", "yolo", str(out), "--overwrite"]
+    t0 = time.monotonic()
+    subprocess.run([*cmd[:-2], str(tmp_path / "probe")], check=True, capture_output=True, timeout=300)
+    full_s = time.monotonic() - t0  # kill points are spread over one uninterrupted run
     rng = random.Random(3)
     killed = completed = 0
     for _ in range(KILLS):
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(0.4, 3.5))
+        time.sleep(rng.uniform(0.05, 0.9) * full_s)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             killed += 1

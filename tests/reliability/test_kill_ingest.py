@@ -26,6 +26,11 @@ def test_sigkill_during_ingest_never_leaves_partial_videos(tmp_path):
     trials = {f"Suturing_{s}001": 90 for s in "BCDE"}
     root = make_jigsaws(tmp_path / "data", trials)
     url = f"sqlite:///{tmp_path / 'kill.db'}"
+    probe_url = f"sqlite:///{tmp_path / 'probe.db'}"
+    Store.open(probe_url).close()
+    t0 = time.monotonic()
+    subprocess.run(_ingest_cmd(probe_url, root.parent), check=True, capture_output=True, timeout=300)
+    full_s = time.monotonic() - t0  # kill points are spread over one uninterrupted run
     Store.open(url).close()  # schema first, so kills land in ingest work
     rng = random.Random(7)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -33,7 +38,7 @@ def test_sigkill_during_ingest_never_leaves_partial_videos(tmp_path):
     for _ in range(KILLS):
         proc = subprocess.Popen(_ingest_cmd(url, root.parent), env=env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(0.3, 3.0))
+        time.sleep(rng.uniform(0.05, 0.9) * full_s)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             killed_mid_run += 1
