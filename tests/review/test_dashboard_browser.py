@@ -106,6 +106,9 @@ def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
     residents = cells(page, "dashboard-residents")
     assert row_for(residents, "ana")[1:] == ["2", "16", "12", "1", "1", "1", "1", "2", "1.5"]
     assert row_for(residents, "ben")[3] == "13"
+    page.wait_for_function(  # the chart image arrives after the tables
+        "() => (document.querySelector('#dashboard-progress-chart img')?.naturalWidth || 0) > 0", timeout=60_000
+    )
     width = page.eval_on_selector("#dashboard-progress-chart img", "img => img.naturalWidth")
     assert width == 700  # the rendered matplotlib chart
     shot(page, "dashboard_lead_progress")
