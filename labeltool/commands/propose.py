@@ -16,6 +16,11 @@ from labeltool.commands.base import StoreRef, cli, pass_store
 @click.option("--sam2", default=None, metavar="ID_OR_DIR", help="SAM 2 model id or local folder.")
 @click.option("--prompt", default=None, help="Florence-2 text prompt.")
 @click.option("--batch-size", type=click.IntRange(1, 256), default=None)
+@click.option("--video-mode", is_flag=True, default=None,
+              help="florence-sam2: Florence-2 on keyframes only, SAM 2 video propagation in between.")
+@click.option("--keyframe-every", type=click.IntRange(1), default=None, metavar="K",
+              help="florence-sam2 video mode: a Florence-2 keyframe every K frames (default 8).")
+@click.option("--half/--no-half", default=None, help="Half precision (default: on with CUDA, off on CPU).")
 @click.option("--weights", default=None, metavar="PATH", help="YOLO-seg .pt file (yolo proposer).")
 @click.option("--tip-rule", default=None, help="Tooltip rule (see docs/propose.md).")
 @click.option("--new-run", is_flag=True, help="Start a new run instead of continuing an unfinished one.")

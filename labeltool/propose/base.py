@@ -49,6 +49,18 @@ class ToolResult:
         return self.mask is None or not self.mask.any()
 
 
+def batched(frames: Frames, size: int) -> Iterator[list[tuple[int, np.ndarray]]]:
+    """``frames`` in lists of at most ``size`` (the last one may be shorter)."""
+    batch: list[tuple[int, np.ndarray]] = []
+    for item in frames:
+        batch.append(item)
+        if len(batch) >= size:
+            yield batch
+            batch = []
+    if batch:
+        yield batch
+
+
 def _clip_tip(tip_xy: tuple[float, float] | None, size_hw: tuple[int, int]) -> tuple[float, float] | None:
     if tip_xy is None:
         return None
@@ -58,7 +70,8 @@ def _clip_tip(tip_xy: tuple[float, float] | None, size_hw: tuple[int, int]) -> t
     return (float(x), float(y))
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
+def fast_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two same-shape bool masks (two empty masks agree: 1.0)."""
     inter = np.count_nonzero(a & b)
     union = np.count_nonzero(a) + np.count_nonzero(b) - inter
     return float(inter / union) if union else 1.0
@@ -80,7 +93,7 @@ def temporal_flags(
     elif missing or prev_missing:
         iou = 0.0
     else:
-        iou = round(_iou(current.mask, previous_mask), 4)
+        iou = round(fast_iou(current.mask, previous_mask), 4)
     jump = None
     if not first and current.tip_xy is not None and previous_tip is not None and not missing:
         jump = round(float(np.hypot(current.tip_xy[0] - previous_tip[0], current.tip_xy[1] - previous_tip[1])), 2)

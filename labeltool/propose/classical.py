@@ -1,29 +1,33 @@
 """``classical``: the embedded, weight-free proposer (OpenCV + scikit-image).
 
 The bench-top scene is a pink-red suture pad seen from above with two grey metal
-instruments coming in through the frame border. Per frame:
+instruments coming in through the frame border. Segmentation runs at ``work_scale`` of
+the frame (half size by default, for speed); masks are scaled back smoothly. Per frame:
 
 1. **Appearance** (:func:`tool_evidence`): a pixel is *core* tool when its chromaticity is
    neutral (red-ness below ``neutral_frac`` of the pad's median red-ness, not blue, not a
    highlight) or when it is much darker than the pad around it (below ``dark_ratio`` of
-   the local pad brightness, which is estimated at low resolution from the pixels that do
-   not look like tool). The metal's pad-tinted underside is *weak* evidence: darker than
-   ``weak_ratio`` of the pad and within ``grow_px`` of the core. Large neutral highlights
-   (specular stripes) count when they survive an opening that removes thin bright wires
-   (the needle).
-2. **Shaft geometry** (:func:`tool_components`): connected regions smaller than
-   ``min_area_px`` are dropped; a kept region must enter from the frame border (the shaft
-   passes through it) or overlap the tool's mask in the previous frame (temporal
-   consistency: a shaft cut by the other tool). Holes (highlights inside the metal) are
-   filled, and an opening of ``open_px`` removes thread and wire still attached.
-3. **Left / right** (:func:`assign_tools`): a region goes to the tool whose previous mask it
-   overlaps most; without one, to the side of the frame its border contact lies on.
-   A region whose border contacts form two clusters far apart holds both tools (they
-   cross) and is split by a watershed from the two entries.
+   the local pad brightness, estimated at low resolution from pixels that do not look
+   like tool) without being redder than the pad (the incision). The metal's pad-tinted
+   underside is *weak* evidence: darker than ``weak_ratio`` of the pad and within
+   ``grow_px`` of the core. Specular highlights count when broad and framed by metal
+   (``bright_embed`` of their rim is tool), so the needle's glint does not.
+2. **Shaft geometry** (:func:`tool_components`): a region must be larger than
+   ``min_area_px`` and enter from the frame border (the shaft passes through it), or
+   overlap the previous frame's tool masks and be as thick as a shaft (temporal
+   consistency: a shaft cut in two by the other tool). Holes are filled. Thin branches
+   (what an opening of ``thin_frac`` x the shaft radius removes: jaws, needle wire) are
+   kept only where they are at least ``wire_frac`` as thick as the thickest one (the jaws;
+   the needle's wire is ~0.36 of a jaw).
+3. **Left / right** (:func:`assign_tools`): a region that covers both tools' previous
+   masks (they touch or cross) is split by the nearer previous shaft axis; one whose
+   border contacts form two clusters far apart by a watershed from the two entries.
+   Otherwise a region goes to the tool whose previous mask it overlaps most, and without
+   one to the side of the frame its border contact lies on.
 4. **Tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` (``front`` rule by default).
 
 Score: the fraction of the mask that is core evidence, times a size factor that drops
-for masks under ``4 * min_area_px``. Not tuned on the synthetic seed the tests use.
+for masks under ``4 * min_area_px``. Developed on synthetic seeds 0-3; the tests use 11.
 """
 
 from __future__ import annotations
@@ -49,11 +53,11 @@ class ClassicalParams:
     weak_ratio: float = 0.75     # underside: darker than this and next to the core
     dark_red_frac: float = 1.5   # dark pixels redder than this fraction of the pad = incision
     grow_px: int = 9
-    thin_frac: float = 0.25      # opening diameter / widest shaft radius: finds thin branches
+    thin_frac: float = 0.4       # opening diameter / widest shaft radius: finds thin branches
     wire_frac: float = 0.6       # thinner than this fraction of the jaws' width = needle wire
-    reach_frac: float = 0.0      # thin parts further than this x the opening from the body go
     bright_open_px: int = 5
-    open_px: int = 3
+    bright_embed: float = 0.5    # a highlight is metal if this much of its rim is tool
+    open_px: int = 1
     min_area_px: int = 300
     hole_max_px: int = 5000
     split_gap_px: float = 120.0  # border contacts further apart than this = two tools
@@ -141,8 +145,33 @@ def tool_evidence(rgb: np.ndarray, p: ClassicalParams = ClassicalParams()) -> Ev
     # Highlights (specular stripes) count where broad; thin bright wire (the needle) does not.
     bright = cv2.morphologyEx(cv2.bitwise_and(neutral_any, cv2.bitwise_not(not_bright)), cv2.MORPH_OPEN,
                               _ellipse(p.bright_open_px))
+    bright = _embedded(bright, cv2.bitwise_or(core, weak), p.bright_embed)
     tool = cv2.bitwise_or(cv2.bitwise_or(core, weak), bright)
     return Evidence(core=core // 255, tool=tool // 255, level=level, pad_level=thr(1.0))
+
+
+def _embedded(bright: np.ndarray, dark: np.ndarray, min_frac: float) -> np.ndarray:
+    """Highlights lying in the metal: bright blobs whose rim is mostly darker tool pixels.
+
+    A specular stripe on a shaft is framed by shaded metal; the needle's glint sticks out
+    into the pad and is dropped.
+    """
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
+    if n <= 1:
+        return bright
+    out = np.zeros_like(bright)
+    h, w = bright.shape
+    for i in range(1, n):
+        x, y, bw, bh, _ = stats[i]
+        x0, y0, x1, y1 = max(x - 2, 0), max(y - 2, 0), min(x + bw + 2, w), min(y + bh + 2, h)
+        comp = (lab[y0:y1, x0:x1] == i).astype(np.uint8)
+        rim = cv2.dilate(comp, np.ones((3, 3), np.uint8)) - comp
+        on_border = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
+        total = int(rim.sum())
+        framed = int(np.count_nonzero(rim & (dark[y0:y1, x0:x1] > 0)))
+        if on_border or (total and framed >= min_frac * total):
+            out[y0:y1, x0:x1] |= comp * 255
+    return out
 
 
 def _fill_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
@@ -216,13 +245,7 @@ def _prune_thin(reg: Region, radius: float, p: ClassicalParams, evidence: Eviden
         # The wire hangs off the jaws (one branch): open the branches at the jaws' scale.
         jaw_r = float(cv2.distanceTransform(thin, cv2.DIST_L2, 3).max())
         d2 = max(p.open_px, int(round(2.0 * p.wire_frac * jaw_r)) | 1)
-        kept = cv2.morphologyEx(thin, cv2.MORPH_OPEN, _ellipse(d2))
-        if p.reach_frac > 0:  # jaws are short: drop thin parts further than this from the body
-            near = opened.copy()
-            for _ in range(max(1, int(round(p.reach_frac * d)))):
-                near = cv2.dilate(near, np.ones((3, 3), np.uint8)) & sub
-            kept &= near
-        opened = opened | kept
+        opened = opened | cv2.morphologyEx(thin, cv2.MORPH_OPEN, _ellipse(d2))
     n, lab, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
     big = stats[:, cv2.CC_STAT_AREA] >= p.min_area_px
     big[0] = False
@@ -262,11 +285,22 @@ def _split_crossing(comp: np.ndarray, contacts: np.ndarray, gap: float) -> list[
 
 
 def _split_by_previous(reg: Region, previous: dict[str, np.ndarray | None], min_px: int) -> dict[str, np.ndarray] | None:
-    """A region covering both tools' previous masks: each pixel goes to the nearer one."""
-    prev = {t: reg.window(m) for t, m in previous.items() if m is not None}
-    if len(prev) < 2 or any(np.count_nonzero(reg.mask & m) < min_px for m in prev.values()):
+    """A region covering both tools' previous masks (they touch or cross): each pixel goes
+    to the tool whose previous shaft axis (a straight line through its mask) is nearer,
+    which stays right through an X-shaped crossing."""
+    prev = {t: m for t, m in previous.items() if m is not None}
+    if len(prev) < 2 or any(np.count_nonzero(reg.mask & reg.window(m)) < min_px for m in prev.values()):
         return None
-    dist = {t: cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for t, m in prev.items()}
+    h, w = reg.mask.shape
+    gy, gx = np.mgrid[reg.y0:reg.y0 + h, reg.x0:reg.x0 + w]
+    dist = {}
+    for tool, m in prev.items():
+        ys, xs = np.nonzero(m)
+        pts = np.stack([xs, ys], axis=1).astype(np.float64)
+        centre = pts.mean(0)
+        _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
+        ux, uy = vecs[:, 1]
+        dist[tool] = np.abs((gx - centre[0]) * uy - (gy - centre[1]) * ux)
     left_nearer = dist["left"] <= dist["right"]
     return {"left": reg.mask & left_nearer, "right": reg.mask & ~left_nearer}
 
@@ -320,6 +354,8 @@ class ClassicalProposer(Proposer):
         if bad:
             raise ValueError(f"unknown classical option(s) {', '.join(bad)}; known: {', '.join(sorted(fields))}")
         self.p = ClassicalParams(**overrides)
+        if not 0.1 <= self.p.work_scale <= 1.0:
+            raise ValueError(f"work_scale must lie in 0.1..1, got {self.p.work_scale}")
         super().__init__(tip_rule=tip_rule, **asdict(self.p))
         self.tip_rule = tip_rule
 
@@ -337,8 +373,6 @@ class ClassicalProposer(Proposer):
     def propose_tools(self, index: int, rgb: np.ndarray) -> dict[str, ToolResult]:
         h, w = rgb.shape[:2]
         s = self.p.work_scale
-        if not 0.1 <= s <= 1.0:
-            raise ValueError(f"work_scale must lie in 0.1..1, got {s}")
         sw, sh = max(1, int(round(w * s))), max(1, int(round(h * s)))
         small = rgb if (sw, sh) == (w, h) else cv2.resize(rgb, (sw, sh), interpolation=cv2.INTER_AREA)
         wp = self._work_params()

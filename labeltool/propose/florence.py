@@ -82,8 +82,10 @@ class FlorenceDetector:
         processor = load_pretrained(
             Florence2Processor.from_pretrained, model_id_or_dir, option=FLORENCE_OPTION, need_config=False
         )
-        return cls(model.to(dev).eval(), processor, device=dev, dtype=dtype,
-                   entry=model_entry(model_id_or_dir, model), num_beams=num_beams, max_new_tokens=max_new_tokens)
+        # The decoder cannot run past its position table (tiny test models have a short one).
+        limit = int(getattr(model.config.text_config, "max_position_embeddings", max_new_tokens + 2)) - 2
+        return cls(model.to(dev).eval(), processor, device=dev, dtype=dtype, entry=model_entry(model_id_or_dir, model),
+                   num_beams=num_beams, max_new_tokens=max(1, min(max_new_tokens, limit)))
 
     def detect(self, frames_rgb: Sequence[np.ndarray], prompt: str = DEFAULT_PROMPT) -> list[list[Detection]]:
         """Boxes for each frame of the batch (all frames share one prompt)."""

@@ -34,7 +34,7 @@ from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
 from labeltool.record import LabelRecord
 from labeltool.store import Store, claims
 from labeltool.store.labels import apply_proposal
-from labeltool.store.models import Frame, FrameImage, Proposal, Run, Video, utcnow
+from labeltool.store.models import Frame, FrameImage, Proposal, Run, Video, WorkClaim, utcnow
 from labeltool.store.videos import decode_jpeg_rgb, get_video, list_videos
 
 READ_CHUNK = 16  # frames decoded per read transaction
@@ -205,9 +205,11 @@ def run_proposer(
     worker = claims.worker_name()
     videos_by_id = {v.id: v for v, _, _ in plan}
     claims.ensure_claims(store, run_id, list(videos_by_id))
+    held: WorkClaim | None = None
     try:
         # Videos are claimed one at a time, so several workers can share a run (store/claims.py).
         while (claim := claims.claim_next(store, run_id, list(videos_by_id), worker, claim_ttl_s)) is not None:
+            held = claim
             video = videos_by_id[claim.video_id]
             todo = store.read(lambda s: frames_to_do(s, run_id, video.id))
             info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
@@ -226,11 +228,14 @@ def run_proposer(
                         claims.renew(store, claim.id, worker, claim_ttl_s)
                     if max_frames is not None and summary.frames_done >= max_frames:
                         break
-            if max_frames is not None and summary.frames_done >= max_frames:
-                break  # the claim expires; a later run takes the rest of this video
+            if max_frames is not None and summary.frames_done >= max_frames and frames_to_do_any(store, run_id, video.id):
+                break  # stopped early: the claim is released below for the next run
             claims.finish(store, claim.id, worker)
+            held = None
         status = "finished" if _all_done(store, run_id, plan) else "running"  # running = resumable
     finally:
+        if held is not None:  # stopped early or failed: hand the video back at once
+            _release(store, held.id, worker)
         bar.close()
         summary.seconds = time.perf_counter() - t0
         store.write(lambda s: s.execute(
@@ -238,6 +243,21 @@ def run_proposer(
                 status=status, finished_at=utcnow() if status == "finished" else None)
         ))
     return summary
+
+
+def frames_to_do_any(store: Store, run_id: int, video_id: int) -> bool:
+    return bool(store.read(lambda s: frames_to_do(s, run_id, video_id)))
+
+
+def _release(store: Store, claim_id: int, worker: str) -> None:
+    """Reopen a claim this worker holds (it stopped before finishing the video)."""
+
+    def go(session: Session) -> None:
+        row = session.get(WorkClaim, claim_id)
+        if row is not None and row.worker == worker and row.status == "claimed":
+            row.status, row.worker, row.expires_at = "open", None, None
+
+    store.write(go)
 
 
 def _all_done(store: Store, run_id: int, plan: list) -> bool:

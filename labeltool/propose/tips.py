@@ -12,14 +12,16 @@ image's top-left corner (smallest ``x + y``), "bottom-right" as the largest ``x 
 1. **Entry**: where the mask touches the frame border (the shaft comes in through it);
    the mean of those border pixels. A mask that touches no border enters from the
    tool's own side (left tool: top-left corner, right tool: top-right corner).
-2. **Shaft axis**: the mask's principal axis, pointed away from the entry. The *distal
-   part* is every pixel within ``distal_px`` of the farthest point along it; its own
-   principal axis is the wrist axis, about which the two jaws are symmetric.
-3. **Front profile**: across the wrist axis (1 px bins), the farthest extent of the
-   distal part along it. One peak = closed jaws: the tip is the mean of the pixels within
-   ``band_px`` of the front. Two peaks separated by a notch of at least ``notch_px`` and
-   at most ``prong_tol_px`` apart in reach = open jaws: the tip is the midpoint between
-   the two jaw ends, which is where the kinematic tooltip (the jaws' midpoint) lies.
+2. **Body and wrist**: the *body* is the mask opened with a disk of ``body_frac`` of its
+   widest radius (the shaft and clevis without jaws or wire). Its principal axis, pointed
+   away from the entry, is the shaft axis; the principal axis of the body's last
+   ``distal_px`` along it is the wrist axis, about which the two jaws are symmetric.
+3. **Front profile**: across the wrist axis (1 px bins), the farthest extent of the mask
+   along it, within ``front_px`` of the farthest point. One peak = closed jaws: the tip
+   is the mean of the pixels within ``band_px`` of the front. Two peaks separated by a
+   notch of at least ``notch_px`` and at most ``prong_tol_px`` apart in reach = open
+   jaws: the tip is the midpoint between the two jaw ends, which is where the kinematic
+   tooltip (the jaws' midpoint) lies.
 
 Lengths are given for 640-pixel-wide frames and scale with the frame width.
 """

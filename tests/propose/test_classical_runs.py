@@ -18,7 +18,7 @@ from labeltool.propose.runner import run_proposer
 from labeltool.record import LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import get_label, save_label
-from labeltool.store.models import Frame, Label, Proposal, Run
+from labeltool.store.models import Frame, Label, Proposal, Run, Video
 from labeltool.store.users import add_user
 from labeltool.store.videos import list_videos
 from labeltool.synth import load_ground_truth
@@ -81,7 +81,44 @@ def test_classical_masks_reach_the_accuracy_target(proposed, synth_dir):
                 ious[tool].append(mask_iou(rec.mask, truth))
     for tool, values in ious.items():
         assert len(values) > 50
+        print(f"{tool}: median IoU {np.median(values):.3f}, p10 {np.percentile(values, 10):.3f}")
         assert np.median(values) >= 0.80, (tool, np.median(values))
+
+
+def test_classical_tips_reach_the_accuracy_target(proposed, synth_dir):
+    """Median tip error <= 6 px per tool (visible tips) on the untuned seed; default rule."""
+    errors: dict[str, list[float]] = {"left": [], "right": []}
+    rows = proposed.read(lambda s: [(v.name, [(f.id, f.source_index) for f in v.frames]) for v in list_videos(s)])
+    for name, frames in rows:
+        gt = load_ground_truth(synth_dir, name)
+        for fid, src in frames:
+            for ti, tool in enumerate(("left", "right")):
+                if not gt.visible[src, ti]:
+                    continue
+                rec = proposed.read(lambda s: get_label(s, fid, tool))
+                if rec.tip_xy is None:
+                    errors[tool].append(float("inf"))
+                    continue
+                errors[tool].append(float(np.hypot(*(np.array(rec.tip_xy) - gt.tip_xy[src, ti]))))
+    for tool, values in errors.items():
+        assert len(values) > 50
+        print(f"{tool}: median {np.median(values):.2f} px, p95 {np.percentile(values, 95):.2f} px")
+        assert np.median(values) <= 6.0, (tool, np.median(values))
+
+
+def test_resumed_run_hands_the_previous_frame_over(ingested_store):
+    """Stopped part-way, the continuation computes its first frame's flags against the last stored one."""
+    first = run_proposer(ingested_store, build_proposer("classical"), videos=["Suturing_B001"], max_frames=7)
+    assert first.frames_done == 7
+    rest = run_proposer(ingested_store, build_proposer("classical"), videos=["Suturing_B001"])
+    assert rest.resumed and rest.frames_skipped == 7
+    fid = ingested_store.read(lambda s: s.scalar(
+        select(Frame.id).join(Video, Video.id == Frame.video_id).where(Video.name == "Suturing_B001", Frame.index == 7)))
+    rec = ingested_store.read(lambda s: get_label(s, fid, "left"))
+    assert rec.flags["iou_prev"] is not None and rec.flags["iou_prev"] > 0.5
+    run = ingested_store.read(lambda s: s.scalars(select(Run)).one())
+    frames = ingested_store.read(lambda s: s.scalar(select(Video.frame_count).where(Video.name == "Suturing_B001")))
+    assert run.frames_done == frames and run.status == "finished"
 
 
 def test_rerun_continues_and_never_replaces_human_edits(proposed):
