@@ -30,7 +30,7 @@ def _count(store, model, *where):
 
 @pytest.fixture(scope="module")
 def proposed_db(tmp_path_factory, ingested_db):
-    """The ingested synthetic store after one classical run (seed 11: never tuned on)."""
+    """The ingested synthetic store (seed 11) after one classical run."""
     import sqlite3
 
     path = tmp_path_factory.mktemp("proposed") / "store.db"
@@ -42,6 +42,24 @@ def proposed_db(tmp_path_factory, ingested_db):
     assert summary.frames_done == _count(store, Frame)
     store.close()
     return path
+
+
+BLIND_SEED = 2027  # never looked at while the classical proposer was tuned (see its docstring)
+
+
+@pytest.fixture(scope="module")
+def blind(tmp_path_factory):
+    """``(store, dataset dir)``: three 2-second synthetic videos of the blind seed, proposed."""
+    from labeltool.ingest import ingest_path
+    from labeltool.synth import generate_dataset
+
+    root = tmp_path_factory.mktemp("blind")
+    generate_dataset(root / "data", n_videos=3, seed=BLIND_SEED, duration_s=2.0)
+    store = Store.open(f"sqlite:///{root / 'store.db'}")
+    assert ingest_path(store, root / "data").ok
+    run_proposer(store, build_proposer("classical"))
+    yield store, root / "data"
+    store.close()
 
 
 @pytest.fixture
@@ -66,8 +84,9 @@ def test_run_is_recorded_with_provenance_and_flags(proposed):
     assert scores and all(0.0 <= s <= 1.0 for s in scores)
 
 
-def test_classical_masks_reach_the_accuracy_target(proposed, synth_dir):
+def test_classical_masks_reach_the_accuracy_target(blind):
     """Median mask IoU >= 0.80 per tool on videos of a seed the proposer was not tuned on."""
+    proposed, synth_dir = blind
     ious: dict[str, list[float]] = {"left": [], "right": []}
     rows = proposed.read(lambda s: [(v.name, [(f.id, f.source_index) for f in v.frames]) for v in list_videos(s)])
     for name, frames in rows:
@@ -85,8 +104,9 @@ def test_classical_masks_reach_the_accuracy_target(proposed, synth_dir):
         assert np.median(values) >= 0.80, (tool, np.median(values))
 
 
-def test_classical_tips_reach_the_accuracy_target(proposed, synth_dir):
+def test_classical_tips_reach_the_accuracy_target(blind):
     """Median tip error <= 6 px per tool (visible tips) on the untuned seed; default rule."""
+    proposed, synth_dir = blind
     errors: dict[str, list[float]] = {"left": [], "right": []}
     rows = proposed.read(lambda s: [(v.name, [(f.id, f.source_index) for f in v.frames]) for v in list_videos(s)])
     for name, frames in rows:
