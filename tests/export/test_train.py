@@ -19,7 +19,7 @@ SCRIPT = Path(__file__).with_name("offline_train.py")
 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-def test_one_epoch_of_yolo11n_seg_trains_offline_on_the_export(labelled_store, tmp_path):
+def test_one_epoch_of_yolo11n_seg_trains_offline_on_the_export(labelled_store, tmp_path, monkeypatch):
     assert FONT.is_file(), "install fonts-dejavu-core (make sysdeps) for the ultralytics font"
     result = export_dataset(
         labelled_store, tmp_path / "ds", fmt="yolo",
@@ -45,3 +45,22 @@ def test_one_epoch_of_yolo11n_seg_trains_offline_on_the_export(labelled_store, t
         assert scan["found"] == scan["total"] == expected["images"]
         assert scan["empty"] == expected["background_images"]
     assert "Downloading" not in proc.stderr and "font" not in proc.stderr.lower()
+
+    # The supervised stage feeds back: the trained weights run as the ``yolo`` proposer.
+    from sqlalchemy import func, select
+
+    from labeltool.propose.registry import build_proposer
+    from labeltool.propose.runner import run_proposer
+    from labeltool.store.models import Proposal, Run
+
+    monkeypatch.setenv("YOLO_CONFIG_DIR", str(config))
+    monkeypatch.setenv("YOLO_OFFLINE", "1")
+    best = sorted((tmp_path / "runs").rglob("best.pt"))
+    assert len(best) == 1, best
+    proposer = build_proposer("yolo", weights=str(best[0]), device="cpu", conf=0.001)
+    summary = run_proposer(labelled_store, proposer, videos=["Suturing_C001"], max_frames=2)
+    assert summary.frames_done == 2
+    run = labelled_store.read(lambda s: s.scalars(select(Run).where(Run.proposer == "yolo")).one())
+    assert run.model_ids["yolo"]["id"] == str(best[0])
+    n = labelled_store.read(lambda s: s.scalar(select(func.count()).select_from(Proposal).where(Proposal.run_id == run.id)))
+    assert n == 4  # 2 frames x 2 tools
