@@ -32,6 +32,77 @@ def _as_uint8_fortran(mask: np.ndarray) -> np.ndarray:
     return np.asfortranarray(mask.astype(np.uint8, copy=False))
 
 
+def rle_runs(counts: str) -> np.ndarray:
+    """The run lengths of a compressed COCO RLE string (``int64``), decoded without the mask.
+
+    Same format as pycocotools' ``rleFrString``: 6-bit groups offset by 48, a continuation
+    bit, sign extension, and runs after the second stored as deltas to the run two before.
+    Raises ``ValueError`` for characters outside that alphabet or a cut-off string.
+    """
+    try:
+        raw = counts.encode("ascii")
+    except UnicodeEncodeError:
+        raise ValueError("rle counts hold non-ASCII characters; they are not a COCO compressed RLE "
+                         "(re-encode the mask with mask_to_rle())") from None
+    c = np.frombuffer(raw, dtype=np.uint8).astype(np.int64) - 48
+    if c.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if c.min() < 0 or c.max() > 63:
+        raise ValueError("rle counts hold characters outside the COCO RLE alphabet ('0'..'o'); "
+                         "re-encode the mask with mask_to_rle()")
+    more = (c & 0x20) != 0
+    if more[-1]:
+        raise ValueError(
+            "rle counts end in the middle of a run length (cut off); re-encode the mask with mask_to_rle()"
+        )
+    ends = np.flatnonzero(~more)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    lengths = ends - starts + 1
+    if lengths.max() > 7:  # 35 bits: more than any image has pixels
+        raise ValueError("rle counts hold a run length too large for any image; re-encode the mask with mask_to_rle()")
+    number = np.repeat(np.arange(ends.size), lengths)
+    shift = 5 * (np.arange(c.size) - starts[number])
+    x = np.zeros(ends.size, dtype=np.int64)
+    np.add.at(x, number, (c & 0x1F) << shift)
+    negative = (c[ends] & 0x10) != 0
+    x[negative] |= np.left_shift(np.int64(-1), 5 * lengths[negative])
+    runs = x.copy()
+    runs[1::2] = np.cumsum(x[1::2])  # run m > 2 is stored as run m - 2 plus a delta
+    runs[2::2] = np.cumsum(x[2::2])
+    return runs
+
+
+def check_rle(rle: Any) -> None:
+    """Raise ``ValueError`` unless ``rle`` is a well-formed compressed RLE whose runs fill its size.
+
+    Catches an RLE with the counts of another mask size, corrupt or cut-off counts, and a
+    malformed ``size``, none of which pycocotools reports reliably (a short string decodes
+    to garbage pixels).
+    """
+    if not isinstance(rle, dict) or "size" not in rle or "counts" not in rle:
+        raise ValueError("rle must be a COCO RLE dict with 'size' and 'counts'")
+    size = rle["size"]
+    if (not isinstance(size, (list, tuple)) or len(size) != 2
+            or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size)):
+        raise ValueError(f"rle size must be [height, width] as two integers, got {size!r}; use mask_to_rle()")
+    h, w = int(size[0]), int(size[1])
+    if h <= 0 or w <= 0:
+        raise ValueError(f"rle size must be positive, got {list(size)}; use the frame's [height, width]")
+    if not isinstance(rle["counts"], str):
+        raise ValueError("rle counts must be a str (compressed RLE); use mask_to_rle()")
+    runs = rle_runs(rle["counts"])
+    total = int(runs.sum())
+    if runs.size and int(runs.min()) < 0:
+        raise ValueError(
+            "rle counts decode to a negative run length; they are corrupt (re-encode the mask with mask_to_rle())"
+        )
+    if total != h * w:
+        raise ValueError(
+            f"rle counts cover {total} pixels but its size {h}x{w} has {h * w}; the counts belong to "
+            "a mask of another size: re-encode the mask at the frame size with mask_to_rle()"
+        )
+
+
 def mask_to_rle(mask: np.ndarray) -> RLE:
     """Encode a ``(H, W)`` mask as COCO compressed RLE with ``str`` counts."""
     rle = coco_mask.encode(_as_uint8_fortran(mask))

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from labeltool.masks import RLE, mask_to_rle, rle_area, rle_to_mask, rle_to_xyxy
+from labeltool.masks import RLE, check_rle, mask_to_rle, rle_area, rle_to_mask, rle_to_xyxy
 
 TOOLS: tuple[str, str] = ("left", "right")
 
@@ -81,19 +81,20 @@ class LabelRecord:
 
     def __post_init__(self) -> None:
         _check_tool(self.tool)
-        if not isinstance(self.rle, dict) or "size" not in self.rle or "counts" not in self.rle:
-            raise ValueError("rle must be a COCO RLE dict with 'size' and 'counts'")
-        if not isinstance(self.rle["counts"], str):
-            raise ValueError("rle counts must be a str (compressed RLE); use mask_to_rle()")
+        check_rle(self.rle)  # shape of the dict, counts alphabet, runs that fill the size exactly
         h, w = self.size_hw
-        if h <= 0 or w <= 0:
-            raise ValueError(f"rle size must be positive, got {self.rle['size']}")
         if not isinstance(self.status, LabelStatus):
-            object.__setattr__(self, "status", LabelStatus(self.status))
+            try:
+                object.__setattr__(self, "status", LabelStatus(self.status))
+            except ValueError:
+                raise ValueError(
+                    f"status {self.status!r} is not a label status; use one of "
+                    f"{', '.join(s.value for s in LabelStatus)}"
+                ) from None
         if self.tip_xy is not None:
             x, y = (float(v) for v in self.tip_xy)
             if not (np.isfinite(x) and np.isfinite(y)):
-                raise ValueError(f"tip_xy must be finite, got {self.tip_xy}")
+                raise ValueError(f"tip_xy must be finite, got {self.tip_xy}; pass tip_xy=None when the tip is unknown")
             if not (0 <= x < w and 0 <= y < h):
                 raise ValueError(
                     f"tip_xy {self.tip_xy} is outside the {w}x{h} frame; "
@@ -103,7 +104,10 @@ class LabelRecord:
         if self.score is not None:
             s = float(self.score)
             if not (0.0 <= s <= 1.0) or not np.isfinite(s):
-                raise ValueError(f"score must lie in [0, 1], got {self.score}")
+                raise ValueError(
+                    f"score must lie in [0, 1], got {self.score}; pass the proposer's probability, "
+                    "or score=None for a human label"
+                )
             object.__setattr__(self, "score", s)
 
     # -- construction -------------------------------------------------------------------
@@ -178,7 +182,7 @@ class LabelRecord:
             tip_xy=tuple(tip) if tip is not None else None,
             visible=payload.get("visible", True),
             score=payload.get("score"),
-            status=LabelStatus(payload.get("status", "proposed")),
+            status=payload.get("status", "proposed"),  # validated (with the fix) on construction
             source=payload.get("source", "human"),
             run_id=payload.get("run_id"),
             author=payload.get("author"),

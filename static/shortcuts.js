@@ -64,6 +64,7 @@
     "v": function () { return selectTab("Review"); },
     "b": function () { paint("Brush"); return true; },
     "e": function () { paint("Erase"); return true; },
+    "C-s": function () { return clickButton("lt-save"); },
     "C-z": function () { return clickButton("lt-undo"); },
     "C-S-z": function () { return clickButton("lt-redo"); },
     "C-y": function () { return clickButton("lt-redo"); },

@@ -1,15 +1,17 @@
 """The ``labeltool`` click group and what every command shares.
 
-User errors (bad input, a store problem, a conflict) print one line and exit 1, with no
-traceback. The database URL comes from ``--db`` or ``LABELTOOL_DB``.
+User errors (bad input, a store problem, a conflict, a full disk or read-only database)
+print one line and exit 1, with no traceback. The database URL comes from ``--db`` or ``LABELTOOL_DB``.
 """
 
 from __future__ import annotations
 
 import click
+from sqlalchemy.exc import DBAPIError
 
 from labeltool.ingest.jigsaws import InputError
 from labeltool.store import DEFAULT_DB_URL, Store, StoreError
+from labeltool.store.faults import storage_fault
 
 USER_ERRORS: tuple[type[BaseException], ...] = (StoreError, InputError, FileNotFoundError, PermissionError)
 
@@ -22,6 +24,11 @@ class LabeltoolGroup(click.Group):
             return super().invoke(ctx)
         except USER_ERRORS as exc:
             raise click.ClickException(str(exc)) from None
+        except DBAPIError as exc:  # a full disk or a read-only database; anything else is a bug: re-raised
+            fault = storage_fault(exc)
+            if fault is None:
+                raise
+            raise click.ClickException(f"the database refused a write: {fault.message('run the command again')}") from None
 
 
 class StoreRef:

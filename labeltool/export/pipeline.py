@@ -36,7 +36,7 @@ class ExportOptions:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_iou <= 1.0:
-            raise ExportError(f"--min-iou must lie in [0, 1], got {self.min_iou}")
+            raise ExportError(f"--min-iou must lie in [0, 1], got {self.min_iou}; the default is {DEFAULT_MIN_IOU}")
 
 
 @dataclass

@@ -9,7 +9,11 @@ gap between open jaws) or several parts (a shaft split by an occluding needle), 
 - the largest outer ring is the base; every other ring (its holes, the other parts, islands
   inside holes) is spliced in at its closest vertex pair by a **zero-width bridge**: the
   polygon walks from base vertex ``a`` to ring vertex ``b``, around the ring, back to ``b``
-  and returns to ``a`` along the same segment;
+  and returns to ``a`` along the same segment. A hole's bridge must run over mask pixels
+  only: when the closest pair's segment crosses background (another hole, in a mask riddled
+  with holes), the next-closest pairs are tried. Only where no straight in-mask bridge to a
+  vertex exists (seen in random-noise masks, about 3 in 1,000; never in shape-like masks)
+  is the closest one kept, and the background pixels it crosses are added;
 - vertices are pixel centres ``(x + 0.5, y + 0.5)``, so scaling to any image size and the
   ``int32`` truncation ultralytics applies land on the intended pixel.
 
@@ -17,7 +21,8 @@ ultralytics rasterises a row with ``cv2.fillPoly`` (even-odd rule, edges filled;
 ``ultralytics.data.utils.polygon2mask``). Under that rule a bridge's two coincident edges
 cancel, a spliced hole ring stays empty, and the border pixels are filled, so the polygon
 reproduces the mask exactly, except for the pixels a bridge between two *separate* parts
-crosses (a one-pixel line over background). :func:`polygon_to_mask` is that rasterisation.
+crosses (a one-pixel line over background). Property tests:
+``tests/export/test_polygon_properties.py``. :func:`polygon_to_mask` is that rasterisation.
 
 All coordinates here are pixels ``xy`` in the mask's frame; :func:`normalise_xy` maps them to
 YOLO's ``[0, 1]`` (clipped).
@@ -70,18 +75,55 @@ def _closest_pair(a: np.ndarray, b: np.ndarray) -> tuple[int, int]:
     return i, int(j[i])
 
 
-def _splice(base: np.ndarray, ring: np.ndarray) -> np.ndarray:
-    """``base`` with ``ring`` joined in by a zero-width bridge at their closest vertices."""
-    i, j = _closest_pair(base, ring)
+def _segment_pixels(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Every pixel ``(x, y)`` an 8-connected line from ``a`` to ``b`` can touch (both roundings at ties)."""
+    n = int(np.abs(b - a).max())
+    if n == 0:
+        return a[None, :]
+    points = a + (np.arange(n + 1)[:, None] / n) * (b - a)
+    return np.concatenate([np.ceil(points - 0.5), np.floor(points + 0.5)]).astype(np.int64)
+
+
+def _inside_pair(
+    base: np.ndarray, ring: np.ndarray, inside: np.ndarray, *, k: int = 8, tries: int = 256
+) -> tuple[int, int]:
+    """The closest vertex pair whose segment stays on ``inside`` pixels (else the closest pair)."""
+    from scipy.spatial import cKDTree
+
+    first = _closest_pair(base, ring)
+
+    def on_mask(i: int, j: int) -> bool:
+        px = _segment_pixels(base[i], ring[j])
+        return bool(inside[px[:, 1], px[:, 0]].all())
+
+    if on_mask(*first):
+        return first
+    dist, idx = cKDTree(base).query(ring, k=min(k, len(base)))
+    dist, idx = dist.reshape(len(ring), -1), idx.reshape(len(ring), -1)
+    js = np.repeat(np.arange(len(ring)), dist.shape[1])
+    order = np.lexsort((js, idx.ravel(), dist.ravel()))[:tries]  # by distance, then base, then ring index
+    for c in order:
+        if on_mask(int(idx.ravel()[c]), int(js[c])):
+            return int(idx.ravel()[c]), int(js[c])
+    return first
+
+
+def _splice(base: np.ndarray, ring: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+    """``base`` with ``ring`` joined in by a zero-width bridge at their closest vertices.
+
+    With ``inside`` (the mask), the bridge is the closest one that runs over mask pixels only.
+    """
+    i, j = _closest_pair(base, ring) if inside is None else _inside_pair(base, ring, inside)
     rolled = np.roll(ring, -j, axis=0)
     return np.concatenate([base[: i + 1], rolled, rolled[:1], base[i:]], axis=0)
 
 
-def rings_to_polygon(rings: list[Ring]) -> np.ndarray | None:
+def rings_to_polygon(rings: list[Ring], mask: np.ndarray | None = None) -> np.ndarray | None:
     """Join rings into one vertex list (int pixel indices) by zero-width bridges.
 
     Order (deterministic): outer rings by enclosed area, largest first, each followed by its
-    holes; each ring is bridged to the closest vertex of the polygon built so far.
+    holes; each ring is bridged to the closest vertex of the polygon built so far (for a hole,
+    given the ``mask`` the rings came from: the closest whose bridge stays on the mask).
     """
     if not rings:
         return None
@@ -95,7 +137,7 @@ def rings_to_polygon(rings: list[Ring]) -> np.ndarray | None:
     order.extend(k for k in range(len(rings)) if k not in set(order))  # orphans, if any
     polygon = rings[order[0]].xy
     for k in order[1:]:
-        polygon = _splice(polygon, rings[k].xy)
+        polygon = _splice(polygon, rings[k].xy, mask if rings[k].is_hole else None)
     return polygon
 
 
@@ -113,7 +155,7 @@ def mask_to_polygon(
     if box_xyxy is not None:
         x0, y0, x1, y1 = (int(v) for v in box_xyxy)
         mask = mask[y0:y1, x0:x1]
-    polygon = rings_to_polygon(mask_to_rings(mask))
+    polygon = rings_to_polygon(mask_to_rings(mask), mask)
     if polygon is None:
         return None
     if len(polygon) < 3:

@@ -3,6 +3,8 @@
 - ``OUT`` must be a new folder, an empty one, or (with ``overwrite``) a previous labeltool
   export (a folder holding our ``manifest.json``); any other non-empty folder is refused even
   with ``overwrite``, so a typo can never delete someone's data.
+- ``OUT`` may not hold control or text-direction characters (NUL, newline, ...) nor a name
+  longer than the file system's 255 bytes; such paths are refused before anything is touched.
 - With ``LABELTOOL_EXPORT_ROOT`` set, ``OUT`` must resolve (symlinks followed) to a folder
   strictly inside that root, and a path with a ``..`` part is refused outright.
 - Everything is written into a hidden temporary folder next to ``OUT`` and renamed into place
@@ -24,11 +26,13 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from labeltool.export.selection import ExportError
+from labeltool.ingest.jigsaws import unsafe_characters
 from labeltool.store.claims import pid_alive
 
 ROOT_ENV = "LABELTOOL_EXPORT_ROOT"
 MANIFEST_NAME = "manifest.json"
 MANIFEST_MARK = "labeltool_export"
+NAME_MAX_BYTES = 255  # one path component, on every common file system
 
 
 def _is_previous_export(path: Path) -> bool:
@@ -39,12 +43,43 @@ def _is_previous_export(path: Path) -> bool:
         return False
 
 
+def _check_out_text(out: Path | str) -> Path:
+    """Refuse output paths no file system or terminal handles well; ``Path(out)`` otherwise."""
+    text = str(out)
+    if text.strip() == "":
+        raise ExportError("the output folder is empty; pass a folder name, e.g. exports/yolo-v1")
+    bad = unsafe_characters(text)
+    if bad:
+        raise ExportError(
+            f"output path {ascii(text)} contains control or text-direction characters ({', '.join(bad)}); "
+            "pick a folder name without them, e.g. exports/yolo-v1"
+        )
+    raw = Path(out)
+    for part in raw.parts:
+        size = len(os.fsencode(part))
+        if size > NAME_MAX_BYTES:
+            raise ExportError(
+                f"output folder name {part[:32]}... is {size} bytes long but file systems allow "
+                f"{NAME_MAX_BYTES}; pick a shorter name"
+            )
+    return raw
+
+
 def check_out_path(out: Path | str, *, overwrite: bool = False, root: str | None = None) -> Path:
     """Validate ``OUT`` and return its absolute, resolved path (nothing is created)."""
-    raw = Path(out)
+    raw = _check_out_text(out)
     root = os.environ.get(ROOT_ENV) if root is None else root
-    if str(out).strip() == "":
-        raise ExportError("the output folder is empty; pass a folder name, e.g. exports/yolo-v1")
+    try:
+        return _check_out_location(raw, out, overwrite=overwrite, root=root)
+    except ExportError:
+        raise
+    except OSError as exc:  # e.g. a path too long in total, a parent that is not a folder
+        raise ExportError(
+            f"output path {out} cannot be used ({exc.strerror or exc}); pick another folder"
+        ) from None
+
+
+def _check_out_location(raw: Path, out: Path | str, *, overwrite: bool, root: str | None) -> Path:
     if root:
         root_path = Path(os.path.realpath(root))
         if not root_path.is_dir():
@@ -60,6 +95,9 @@ def check_out_path(out: Path | str, *, overwrite: bool = False, root: str | None
     if raw.is_symlink():
         raise ExportError(f"output path {out} is a symbolic link; give the real folder instead")
     resolved = Path(os.path.realpath(raw))
+    ancestor = next((p for p in resolved.parents if p.exists()), None)
+    if ancestor is not None and not ancestor.is_dir():
+        raise ExportError(f"output path {resolved} lies inside {ancestor}, which is a file; pick a folder elsewhere")
     if resolved.exists():
         if not resolved.is_dir():
             raise ExportError(f"output path {resolved} is a file; pick a folder name")

@@ -23,6 +23,7 @@ from labeltool.record import LabelRecord
 
 TASKS = ("segment", "pose")
 DECIMALS = 6
+_REEXPORT = "the label file is damaged or not labeltool's: export it again (labeltool export yolo|yolo-pose)"
 
 
 _FMT = f"{{:.{DECIMALS}f}}".format
@@ -80,15 +81,22 @@ def item_to_label_text(
 def _split_row(row: str) -> tuple[int, np.ndarray]:
     parts = row.split()
     if len(parts) < 5:
-        raise ValueError(f"a YOLO row needs a class and at least 4 numbers, got {row!r}")
-    return int(parts[0]), np.array([float(v) for v in parts[1:]], dtype=np.float64)
+        raise ValueError(f"a YOLO row needs a class and at least 4 numbers, got {row[:80]!r}; {_REEXPORT}")
+    try:
+        values = np.array([float(v) for v in parts[1:]], dtype=np.float64)
+        class_id = int(parts[0])
+    except ValueError:
+        raise ValueError(f"a YOLO row holds a value that is not a number ({row[:80]!r}); {_REEXPORT}") from None
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"a YOLO row holds a non-finite coordinate ({row[:80]!r}); {_REEXPORT}")
+    return class_id, values
 
 
 def seg_row_to_polygon(row: str, size_wh: tuple[int, int]) -> tuple[int, np.ndarray]:
     """``(class_id, (N, 2) pixel xy)``: the row's polygon as ultralytics scales it."""
     class_id, values = _split_row(row)
     if len(values) < 6 or len(values) % 2:
-        raise ValueError(f"a YOLO-seg row needs at least 3 x y pairs, got {len(values)} numbers")
+        raise ValueError(f"a YOLO-seg row needs at least 3 x y pairs, got {len(values)} numbers; {_REEXPORT}")
     return class_id, denormalise_xy(values, size_wh)
 
 
@@ -105,7 +113,7 @@ def pose_row_to_box_tip(
     """``(class_id, box xyxy px, tip xy px or None, visibility)`` of a YOLO-pose row."""
     class_id, values = _split_row(row)
     if len(values) != 7:
-        raise ValueError(f"a YOLO-pose row with one keypoint has 8 fields, got {len(values) + 1}")
+        raise ValueError(f"a YOLO-pose row with one keypoint has 8 fields, got {len(values) + 1}; {_REEXPORT}")
     w, h = size_wh
     cx, cy, bw, bh, tx, ty, v = values
     box = ((cx - bw / 2) * w, (cy - bh / 2) * h, (cx + bw / 2) * w, (cy + bh / 2) * h)

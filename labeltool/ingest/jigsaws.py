@@ -24,6 +24,7 @@ KINEMATIC_COLUMNS = 76
 SKILL_CODES = ("N", "I", "E")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mov", ".mkv", ".m4v")
 _TRIAL_RE = re.compile(r"^(?P<task>[A-Za-z_]+?)_(?P<surgeon>[A-Z])(?P<num>\d{3})$")
+_UNSAFE_RE = re.compile("[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")  # controls, bidi overrides
 
 
 class InputError(ValueError):
@@ -62,7 +63,8 @@ def parse_kinematics_text(text: str, *, source: str = "<kinematics>") -> np.ndar
         if len(parts) != KINEMATIC_COLUMNS:
             raise InputError(
                 f"{source}:{lineno}: expected {KINEMATIC_COLUMNS} kinematic columns, found "
-                f"{len(parts)}; JIGSAWS kinematics have MTM-L, MTM-R, PSM-L, PSM-R x 19 values"
+                f"{len(parts)} (JIGSAWS kinematics have MTM-L, MTM-R, PSM-L, PSM-R x 19 values); fix "
+                "that line or use the trial's file from kinematics/AllGestures"
             )
         values = []
         for col, part in enumerate(parts, start=1):
@@ -81,7 +83,10 @@ def parse_kinematics_text(text: str, *, source: str = "<kinematics>") -> np.ndar
             values.append(value)
         rows.append(values)
     if not rows:
-        raise InputError(f"{source}: the kinematics file is empty")
+        raise InputError(
+            f"{source}: the kinematics file is empty; copy it again, or remove it to ingest the video "
+            "without kinematics"
+        )
     return np.asarray(rows, dtype=np.float64)
 
 
@@ -89,7 +94,10 @@ def load_kinematics(path: Path) -> np.ndarray:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        raise InputError(f"{path}: kinematics file is not text (expected 76 numbers per line)") from None
+        raise InputError(
+            f"{path}: kinematics file is not text (expected 76 numbers per line); copy the trial's "
+            "kinematics/AllGestures file again"
+        ) from None
     return parse_kinematics_text(text, source=str(path))
 
 
@@ -106,7 +114,7 @@ def parse_meta_text(text: str, *, source: str = "<meta>") -> tuple[dict[str, Met
             trial = f" for {fields[0]}" if fields else ""
             errors.append(
                 f"{where}: expected 9 tab-separated fields (trial, skill, GRS total, 6 "
-                f"sub-scores){trial}, found {len(fields)}"
+                f"sub-scores){trial}, found {len(fields)}; fix that line (fields are separated by tabs)"
             )
             continue
         trial, skill, total, *subs = fields
@@ -118,10 +126,10 @@ def parse_meta_text(text: str, *, source: str = "<meta>") -> tuple[dict[str, Met
             grs_total = float(total)
             scores = [int(s) for s in subs]
         except ValueError:
-            errors.append(f"{where}: GRS scores of {trial} must be numbers, got {fields[2:]}")
+            errors.append(f"{where}: GRS scores of {trial} must be numbers, got {fields[2:]}; fix that line")
             continue
         if any(not 1 <= s <= 5 for s in scores):
-            errors.append(f"{where}: GRS sub-scores of {trial} must lie in 1..5, got {scores}")
+            errors.append(f"{where}: GRS sub-scores of {trial} must lie in 1..5, got {scores}; fix that line")
             continue
         rows[trial] = MetaRow(trial=trial, skill_level=skill, grs_total=grs_total, grs_scores=scores)
     return rows, errors
@@ -131,8 +139,23 @@ def load_meta(path: Path) -> tuple[dict[str, MetaRow], list[str]]:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        return {}, [f"{path}: meta file is not UTF-8 text"]
+        return {}, [f"{path}: meta file is not UTF-8 text; save it as UTF-8"]
     return parse_meta_text(text, source=str(path))
+
+
+def unsafe_characters(text: str) -> list[str]:
+    """Control and bidirectional-override characters in ``text``, escaped (``"\\n"``, ``"\\u202e"``)."""
+    return sorted({ascii(ch)[1:-1] for ch in _UNSAFE_RE.findall(text)})
+
+
+def check_file_name(path: Path) -> None:
+    """Refuse a file name with control or bidi-override characters (it becomes the video name)."""
+    bad = unsafe_characters(Path(path).name)
+    if bad:
+        raise InputError(
+            f"{ascii(str(path))}: the file name holds control or text-direction characters "
+            f"({', '.join(bad)}); rename the file using letters, digits, spaces, '.', '-' or '_'"
+        )
 
 
 def split_trial(name: str) -> tuple[str | None, str | None, str | None]:
@@ -157,6 +180,8 @@ def _task_dirs(root: Path) -> list[Path]:
 def discover(root: Path) -> tuple[list[VideoSource], list[str]]:
     """Find the videos under ``root`` (a JIGSAWS task folder, a dataset root or a plain
     folder of videos, or one video file). Returns ``(sources, errors)``."""
+    if "\x00" in str(root):
+        raise InputError(f"{ascii(str(root))}: the path contains a NUL byte; pass the folder's real path")
     root = Path(root)
     if not root.exists():
         raise InputError(f"{root} does not exist; pass a JIGSAWS folder, a folder of videos or a video")

@@ -19,8 +19,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from labeltool.ingest.jigsaws import InputError, VideoSource, discover, load_kinematics
+from labeltool.ingest.jigsaws import InputError, VideoSource, check_file_name, discover, load_kinematics
 from labeltool.ingest.video import (
+    MAX_PIXELS,
     count_decodable,
     downsample_step,
     encode_jpeg,
@@ -40,6 +41,23 @@ class IngestOptions:
     size_wh: tuple[int, int] | None = (640, 480)
     fps: float | None = 15.0
     progress: bool = False
+
+    def __post_init__(self) -> None:
+        if self.fps is not None and not (isinstance(self.fps, (int, float)) and 0 < self.fps <= 1000):
+            raise InputError(
+                f"--fps must be a frame rate in (0, 1000], got {self.fps!r}; pass 0 (fps=None) to keep "
+                "the native rate"
+            )
+        if self.size_wh is not None:
+            try:
+                w, h = (int(v) for v in self.size_wh)
+            except (TypeError, ValueError):
+                raise InputError(f"--size must be WxH, e.g. 640x480, got {self.size_wh!r}") from None
+            if w < 1 or h < 1 or w * h > MAX_PIXELS:
+                raise InputError(
+                    f"--size {w}x{h} is not a usable frame size; pass a positive WxH of at most "
+                    f"{MAX_PIXELS} pixels, e.g. 640x480, or 'native'"
+                )
 
 
 @dataclass
@@ -67,7 +85,8 @@ def align_kinematics(n_native: int, n_rows: int, source: str) -> str | None:
     if abs(n_rows - n_native) > MAX_ROW_MISMATCH * n_native:
         raise InputError(
             f"{source}: {n_rows} kinematics rows for a video of {n_native} frames; "
-            "that is not this video's kinematics file"
+            "that is not this video's kinematics file; put the trial's own file at "
+            f"kinematics/AllGestures/<trial>.txt (a mismatch up to {MAX_ROW_MISMATCH:.0%} is tolerated)"
         )
     if n_rows > n_native:
         return f"{n_rows - n_native} trailing kinematics rows beyond the last video frame ignored"
@@ -78,13 +97,14 @@ def prepare_video(
     source: VideoSource, options: IngestOptions, *, content_hash: str, bar: tqdm | None = None
 ) -> NewVideo:
     """Check and decode one video (no database access)."""
+    check_file_name(source.path)
     if source.meta_error:
         raise InputError(source.meta_error)
     info = probe(source.path)
     kinematics = load_kinematics(source.kinematics_path) if source.kinematics_path else None
     decodable = count_decodable(source.path)
     if decodable == 0:
-        raise InputError(f"{source.path}: the video has no decodable frames")
+        raise InputError(f"{source.path}: the video has no decodable frames; re-export it or remove it from the folder")
     if info.frame_count and decodable < info.frame_count - TRUNCATION_TOLERANCE:
         raise InputError(
             f"{source.path}: truncated or corrupt, the header says {info.frame_count} frames "
@@ -111,6 +131,21 @@ def prepare_video(
     )
 
 
+def _drop_duplicate_names(sources: list[VideoSource], summary: IngestSummary) -> list[VideoSource]:
+    """Sources whose video name is unique; files sharing a name all fail (which one is meant?)."""
+    by_name: dict[str, list[VideoSource]] = {}
+    for source in sources:
+        by_name.setdefault(source.name, []).append(source)
+    for name, group in by_name.items():
+        if len(group) > 1:
+            files = ", ".join(ascii(p.path.name)[1:-1] for p in group)
+            summary.failed[name] = (
+                f"{len(group)} files give the video name {ascii(name)} ({files}); rename all but one "
+                "(a video is named after its file, without the extension and _captureN)"
+            )
+    return [s for s in sources if len(by_name[s.name]) == 1]
+
+
 def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) -> IngestSummary:
     """Ingest every video found under ``root``; returns what happened to each."""
     options = options or IngestOptions()
@@ -118,6 +153,7 @@ def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) 
     summary = IngestSummary(warnings=list(errors))
     if not sources:
         raise InputError(f"{root}: no videos found (expected video/*.avi or a folder of videos)")
+    sources = _drop_duplicate_names(sources, summary)
     videos_bar = tqdm(sources, desc="ingest", unit="video", disable=not options.progress)
     for source in videos_bar:
         videos_bar.set_postfix_str(source.name)

@@ -41,14 +41,17 @@ def _open(path: Path) -> cv2.VideoCapture:
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
         cap.release()
-        raise InputError(f"{path}: not a readable video (OpenCV cannot open it); check the file")
+        raise InputError(
+            f"{path}: not a readable video (OpenCV cannot open it: not a video, a codec it lacks, or a "
+            "damaged header); re-export it as MJPG or H.264 (.avi/.mp4), or remove it from the folder"
+        )
     return cap
 
 
 def probe(path: Path) -> VideoProbe:
     path = Path(path)
     if path.stat().st_size == 0:
-        raise InputError(f"{path}: the video file is empty")
+        raise InputError(f"{path}: the video file is empty (0 bytes); copy it again or remove it from the folder")
     cap = _open(path)
     try:
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
@@ -58,7 +61,10 @@ def probe(path: Path) -> VideoProbe:
     finally:
         cap.release()
     if w <= 0 or h <= 0:
-        raise InputError(f"{path}: the video reports no frame size; it is not a usable video")
+        raise InputError(
+            f"{path}: the video reports no frame size, so it holds no usable frames; re-export it or "
+            "remove it from the folder"
+        )
     if w * h > MAX_PIXELS:
         raise InputError(f"{path}: frames of {w}x{h} exceed the {MAX_PIXELS} pixel limit; downscale first")
     if not np.isfinite(fps) or fps <= 0 or fps > 1000:

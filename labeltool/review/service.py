@@ -75,24 +75,25 @@ def _first_proposals(session: Session, rows: list[Label]) -> dict[int, dict[str,
 
 def load_facts(session: Session) -> dict[str, Any]:
     """Everything the report needs, as plain facts (one read transaction)."""
-    videos = {v.id: v for v in session.scalars(select(Video))}
-    users = {u.id: u for u in session.scalars(select(User))}
+    videos = {v.id: v for v in session.scalars(select(Video).order_by(Video.id))}
+    users = {u.id: u for u in session.scalars(select(User).order_by(User.id))}
     name = lambda uid: users[uid].name if uid in users else None  # noqa: E731
     frame_video, frame_index, frame_vname = {}, {}, {}
-    for fid, vid, index in session.execute(select(Frame.id, Frame.video_id, Frame.index)):
+    for fid, vid, index in session.execute(select(Frame.id, Frame.video_id, Frame.index).order_by(Frame.id)):
         frame_video[fid], frame_index[fid], frame_vname[fid] = vid, index, videos[vid].name
     labels = [
         LabelFact(frame_vname[f], f, tool, lane, status, name(author))
         for f, tool, lane, status, author in session.execute(
             select(Label.frame_id, Label.tool, Label.lane, Label.status, Label.author_id)
+            .order_by(Label.frame_id, Label.tool, Label.lane)
         )
     ]
     selected: dict[str, set[int]] = {}
-    for frame_id, in session.execute(select(FrameSelection.frame_id)):
+    for frame_id, in session.execute(select(FrameSelection.frame_id).order_by(FrameSelection.id)):
         selected.setdefault(videos[frame_video[frame_id]].name, set()).add(frame_id)
     assignments = [
         AssignmentFact(videos[a.video_id].name, name(a.user_id), a.lane)
-        for a in session.scalars(select(Assignment).where(Assignment.active.is_(True)))
+        for a in session.scalars(select(Assignment).where(Assignment.active.is_(True)).order_by(Assignment.id))
         if a.user_id in users
     ]
     assigned_ids = {v.id for v in videos.values() if v.name in {a.video for a in assignments}}
@@ -106,14 +107,16 @@ def load_facts(session: Session) -> dict[str, Any]:
             select(Revision.user_id, Label.frame_id, Revision.action, Revision.created_at)
             .join(Label, Label.id == Revision.label_id)
             .where(Revision.user_id.is_not(None), Revision.action != "propose")
+            .order_by(Revision.id)
         )
     ]
     strata = _strata(session)
     stratum_of = {videos[v].name: s for v, (s, _b) in strata.items()}
-    human_rows = list(session.scalars(select(Label).where(Label.status.in_(sorted(COMPARED)))))
+    human_rows = list(session.scalars(  # a fixed order: PostgreSQL returns updated rows in no set order
+        select(Label).where(Label.status.in_(sorted(COMPARED))).order_by(Label.frame_id, Label.tool, Label.lane)))
     curated = [r for r in human_rows if r.lane == 0]
     first = _first_proposals(session, curated)
-    proposers = dict(session.execute(select(Run.id, Run.proposer)).all())
+    proposers = dict(session.execute(select(Run.id, Run.proposer).order_by(Run.id)).all())
     corrections = []
     for r in curated:
         p = first.get(r.id)

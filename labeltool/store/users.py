@@ -6,6 +6,7 @@ import base64
 import hashlib
 import hmac
 import secrets
+import unicodedata
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -15,6 +16,8 @@ from labeltool.store.models import ROLES, User
 
 _SCRYPT_N, _SCRYPT_R, _SCRYPT_P = 2**14, 8, 1
 MIN_PASSWORD_LENGTH = 8
+MAX_NAME_LENGTH = 64
+_HIDDEN_CATEGORIES = frozenset({"Cc", "Cf", "Co", "Cs", "Cn", "Zl", "Zp"})  # controls, formatting, unassigned
 
 
 class UnknownUser(StoreError):
@@ -51,11 +54,19 @@ def verify_password(password: str, encoded: str) -> bool:
 
 
 def validate_user_name(name: str) -> str:
-    name = name.strip()
-    if not name or len(name) > 64:
-        raise StoreError("user name must be 1 to 64 characters")
-    if any(c.isspace() for c in name) or any(ord(c) < 32 for c in name):
-        raise StoreError(f"user name {name!r} must not contain spaces or control characters")
+    """The stripped name; refuses empty, over-long, spaced and invisible-character names."""
+    name = (name or "").strip()
+    if not name or len(name) > MAX_NAME_LENGTH:
+        raise StoreError(
+            f"user name must be 1 to {MAX_NAME_LENGTH} characters, got {len(name)}; pick a shorter name"
+        )
+    hidden = [c for c in name if c.isspace() or unicodedata.category(c) in _HIDDEN_CATEGORIES]
+    if hidden:
+        shown = ", ".join(sorted({ascii(c)[1:-1] for c in hidden}))
+        raise StoreError(
+            f"user name {ascii(name)} contains spaces, control or invisible characters ({shown}); "
+            "use letters, digits, '.', '-' or '_'"
+        )
     return name
 
 
@@ -64,7 +75,9 @@ def add_user(session: Session, name: str, role: str, password: str) -> User:
     if role not in ROLES:
         raise StoreError(f"unknown role {role!r}; choose one of {', '.join(ROLES)}")
     if len(password) < MIN_PASSWORD_LENGTH:
-        raise StoreError(f"password must have at least {MIN_PASSWORD_LENGTH} characters")
+        raise StoreError(
+            f"password must have at least {MIN_PASSWORD_LENGTH} characters, got {len(password)}; choose a longer one"
+        )
     if session.scalar(select(User).where(User.name == name)) is not None:
         raise StoreError(f"user {name!r} already exists; pick another name")
     user = User(name=name, role=role, password_hash=hash_password(password))

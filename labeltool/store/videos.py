@@ -171,7 +171,8 @@ def kinematics_for_video(session: Session, video_id: int) -> tuple[np.ndarray, n
 def status_summary(session: Session) -> dict[str, Any]:
     """Counts for ``labeltool status``: videos, frames and labels per status."""
     per_status = dict(
-        session.execute(select(Label.status, func.count()).where(Label.lane == 0).group_by(Label.status)).all()
+        session.execute(select(Label.status, func.count()).where(Label.lane == 0)
+                        .group_by(Label.status).order_by(Label.status)).all()
     )
     videos = []
     for v in list_videos(session):
@@ -181,6 +182,7 @@ def status_summary(session: Session) -> dict[str, Any]:
                 .join(Frame, Frame.id == Label.frame_id)
                 .where(Frame.video_id == v.id, Label.lane == 0)
                 .group_by(Label.status)
+                .order_by(Label.status)  # the same JSON on every engine
             ).all()
         )
         videos.append(

@@ -109,6 +109,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                             jump_box = gr.Number(label="Frame", show_label=False, container=False, precision=0, minimum=0,
                                                  placeholder="frame #", elem_id="lt-jump", scale=0, min_width=90)
                             jump_btn = gr.Button("Go", elem_id="lt-jump-go", size="sm", scale=0, min_width=60)
+                            save_btn = gr.Button("Save", elem_id="lt-save", size="sm", scale=0, min_width=70)
                         status = html(views.status_html(), elem_id="lt-status")
                     with gr.Column(scale=1, min_width=250, elem_classes="lt-side"):
                         tool = gr.Radio(list(TOOLS), value="left", label="Tool", elem_id="lt-tool")
@@ -200,6 +201,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
         wire(prop_btn.click, h.on_propagate, [*base, prop_n], OUT_FRAME, show_progress="minimal", then_queue=True)
         wire(editor.input, h.on_paint, [editor, view_st, tool, editor_st], OUT_PAINT, trigger_mode="always_last",
              then_queue=True)
+        # Edits save as they are made; Save sends again what a full disk or read-only database refused.
+        wire(save_btn.click, h.on_save, [editor, view_st, tool, editor_st], OUT_FRAME, then_queue=True)
     blocks.labeltool_handlers = h  # the bench reads server-side timings from here
     return blocks
 

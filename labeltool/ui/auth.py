@@ -107,7 +107,7 @@ def login(store: Store, name: str, password: str, *, ttl: timedelta = SESSION_TT
     if who is None:
         left = MAX_FAILURES - failures - 1
         hint = f" ({left} tr{'y' if left == 1 else 'ies'} left before a {int(FAILURE_WINDOW.total_seconds() // 60)}-minute pause)" if left < 3 else ""
-        raise AuthError(f"wrong user name or password{hint}")
+        raise AuthError(f"wrong user name or password{hint}; check both and try again, or ask a lead to reset your password")
     return token, who
 
 
@@ -227,7 +227,8 @@ def require_user(request: Any, store: Store, roles: tuple[str, ...] | None = Non
         raise gr.Error("Your session has expired or you are logged out. Log in again at /login.", title="Not logged in")
     if roles is not None and user.role not in roles:
         raise gr.Error(
-            f"This needs the {' or '.join(roles)} role; you are logged in as {user.name} ({user.role}).",
+            f"This needs the {' or '.join(roles)} role; you are logged in as {user.name} ({user.role}). "
+            f"Log in as a {' or '.join(roles)} to use it.",
             title="Not allowed",
         )
     return user

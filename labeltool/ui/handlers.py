@@ -10,80 +10,34 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from dataclasses import dataclass, fields
 from typing import Any
+
+from sqlalchemy.exc import DBAPIError
 
 from labeltool.record import TOOLS
 from labeltool.store import Store, StoreError
+from labeltool.store.faults import storage_fault
 from labeltool.store.labels import EditConflict
 from labeltool.ui import actions, history, views
 from labeltool.ui.actions import FrameView
 from labeltool.ui.auth import SessionUser, require_user
-from labeltool.ui.render import LayerError, editor_layers_to_mask, encode_jpeg, encode_png, image_signature
+from labeltool.ui.messages import SAVE_AGAIN, conflict_message, fault_message
+from labeltool.ui.render import LayerError, editor_layers_to_mask, image_signature
+from labeltool.ui.screen import (
+    Screen,
+    UiConfig,
+    cache_jpeg,
+    cache_png,
+    edit_target,
+    editor_state_of,
+    light_view,
+    need_view,
+    state_view,
+)
 from labeltool.ui.worklist import done_count, frame_items, next_unfinished, visible_videos
 
 MAX_EDITOR_ENTRIES = 8
 POINT_MODES = {"Set tip": None, "Add + point": 1, "Add − point": 0}
-
-
-@dataclass
-class Screen:
-    """What changes on the page; ``None`` leaves a component as it is."""
-
-    overview: Any = None
-    header: Any = None
-    status: Any = None
-    view: Any = None
-    points: Any = None
-    queue: Any = None
-    progress: Any = None
-    meta: Any = None
-    editor: Any = None
-    editor_state: Any = None
-    videos: Any = None
-    user: Any = None
-    dashboard: Any = None
-
-    @classmethod
-    def names(cls) -> list[str]:
-        return [f.name for f in fields(cls)]
-
-    def as_tuple(self, names: list[str]) -> tuple:
-        import gradio as gr
-
-        return tuple(gr.skip() if getattr(self, n) is None else getattr(self, n) for n in names)
-
-
-@dataclass
-class UiConfig:
-    """Server-side options of the correction UI."""
-
-    sam2: str | None = None     # SAM 2 hub id or save_pretrained folder; None = weight-free
-    device: str = "auto"
-    title: str = "labeltool · correction"
-
-
-def _state_view(view: FrameView) -> dict[str, Any]:
-    return {
-        "video_id": view.video_id, "frame_index": view.frame_index, "frame_id": view.frame_id,
-        "frame_count": view.frame_count, "versions": view.versions, "lane": view.lane,
-        "video_name": view.video_name, "timestamp_s": view.timestamp_s, "source_index": view.source_index,
-    }
-
-
-def _light_view(state: dict, records: dict) -> FrameView:
-    """The frame's header data after a status change, without reading pixels or the store."""
-    return FrameView(
-        video_id=state["video_id"], video_name=state["video_name"], frame_id=state["frame_id"],
-        frame_index=state["frame_index"], frame_count=state["frame_count"], timestamp_s=state["timestamp_s"],
-        source_index=state["source_index"], lane=state["lane"], meta={}, rgb=None, labels=dict(records),  # type: ignore[arg-type]
-    )
-
-
-def _need_view(state: dict | None) -> dict:
-    if not state or "video_id" not in state:
-        raise StoreError("no frame is open: pick a video from the queue first")
-    return state
 
 
 class UiHandlers:
@@ -128,7 +82,7 @@ class UiHandlers:
     ) -> Screen:
         points = points or []
         screen = Screen(header=views.frame_header(view), status=views.status_html(message, kind, warnings),
-                        view=_state_view(view))
+                        view=state_view(view))
         if queue:
             items = self.store.read(lambda s: frame_items(s, view.video_id, view.lane))
             screen.queue = views.queue_html(items)
@@ -186,7 +140,7 @@ class UiHandlers:
         return self._open(request, int(video_id), None, tool, editor_state)
 
     def on_step(self, state: dict | None, tool: str, editor_state: dict | None, delta: int, request: Any) -> Screen:
-        st = _need_view(state)
+        st = need_view(state)
         index = min(max(int(st["frame_index"]) + int(delta), 0), int(st["frame_count"]) - 1)
         if index == st["frame_index"]:
             edge = "last" if delta > 0 else "first"
@@ -194,7 +148,7 @@ class UiHandlers:
         return self._open(request, st["video_id"], index, tool, editor_state, queue=False, meta=False)
 
     def on_jump(self, state: dict | None, tool: str, editor_state: dict | None, number: Any, request: Any) -> Screen:
-        st = _need_view(state)
+        st = need_view(state)
         try:
             index = int(float(number))
         except (TypeError, ValueError):
@@ -205,7 +159,7 @@ class UiHandlers:
         return self._open(request, st["video_id"], index, tool, editor_state, queue=False)
 
     def on_next_unfinished(self, state: dict | None, tool: str, editor_state: dict | None, request: Any) -> Screen:
-        st = _need_view(state)
+        st = need_view(state)
         user = self.user(request)
         try:
             items = self.items(user, st["video_id"])
@@ -250,11 +204,16 @@ class UiHandlers:
 
     # -- edits ------------------------------------------------------------------------------
     def edit(self, request: Any, state: dict | None, tool: str, editor_state: dict | None, fn: Any,
-             *, points: list | None = None, reload_editor: bool = True, light: bool = False) -> Screen:
-        """Run one saving action; conflicts show the stored version, bad input changes nothing."""
+             *, points: list | None = None, reload_editor: bool = True, light: bool = False,
+             pending: dict | None = None, retry: str = "press the same button again") -> Screen:
+        """Run one saving action; conflicts show the stored version, bad input changes nothing.
+
+        A full disk or a read-only database leaves the page as it is but for the status line
+        (and, when given, keeps ``pending`` in the editor state for :meth:`on_save`).
+        """
         user = self.user(request)
         try:
-            st = _need_view(state)
+            st = need_view(state)
             result = fn(user, st)
         except EditConflict as exc:
             view = self.view(user, state["video_id"], state["frame_index"])
@@ -262,8 +221,27 @@ class UiHandlers:
                                message=conflict_message(exc))
         except StoreError as exc:  # ActionError, AccessDenied, RefineError wrapped: nothing written
             return Screen(status=views.status_html(str(exc), "error"))
+        except DBAPIError as exc:
+            fault = storage_fault(exc)
+            if fault is None:
+                raise
+            kept = pending.get("what") if pending else None
+            screen = Screen(status=views.status_html(fault_message(fault, retry, kept=kept), "error"))
+            if pending is not None:
+                screen.editor_state = {**editor_state_of(editor_state), "pending": pending}
+            return screen
+        screen = self._after_edit(user, st, tool, editor_state, result, points=points,
+                                  reload_editor=reload_editor, light=light)
+        waiting = (editor_state or {}).get("pending")
+        if pending is not None and waiting and edit_target(waiting) == edit_target(pending):  # saved: nothing waits now
+            screen.editor_state = {k: v for k, v in (screen.editor_state or editor_state).items() if k != "pending"}
+        return screen
+
+    def _after_edit(self, user: SessionUser, st: dict, tool: str, editor_state: dict | None, result: Any, *,
+                    points: list | None, reload_editor: bool, light: bool) -> Screen:
+        """The screen after a saved change: the light status-only update or the reloaded frame."""
         if light and set(result.records) == set(TOOLS):
-            view = _light_view(st, result.records)
+            view = light_view(st, result.records)
             screen = self.render(user, view, tool, editor_state, message=result.message, warnings=result.warnings,
                                  light=True)
             done = self.store.read(lambda s: done_count(s, view.video_id, view.lane))
@@ -282,8 +260,7 @@ class UiHandlers:
         x, y = float(index[0]), float(index[1])
         label = POINT_MODES.get(mode)
         if label is None:
-            return self.edit(request, state, tool, editor_state, points=points, fn=lambda u, st: actions.set_tip(
-                self.store, u, st["video_id"], st["frame_index"], tool, st["versions"][tool], (x, y)))
+            return self.save_tip(request, state, tool, editor_state, (x, y), tool=tool, version=None, points=points)
         user = self.user(request)
         view = self.view(user, state["video_id"], state["frame_index"])
         h, w = view.size_hw
@@ -294,6 +271,36 @@ class UiHandlers:
         msg = f"{len(points)} point{'s' if len(points) != 1 else ''} ({n_pos} +, {len(points) - n_pos} −): press Refine (f) to apply"
         screen = self.render(user, view, tool, editor_state, message=msg, kind="info", points=points, editor=False)
         return screen
+
+    def save_tip(self, request: Any, state: dict | None, shown_tool: str, editor_state: dict | None,
+                 tip_xy: tuple[float, float], *, tool: str, version: int | None, points: list | None = None) -> Screen:
+        """Set ``tool``'s tip on the frame ``state`` names (``version``: the page's, by default)."""
+        x, y = float(tip_xy[0]), float(tip_xy[1])
+        st = state or {}
+        pending = {"kind": "tip", "video_id": st.get("video_id"), "frame_index": st.get("frame_index"), "tool": tool,
+                   "version": version if version is not None else (st.get("versions") or {}).get(tool),
+                   "tip_xy": [x, y], "what": f"Your {tool} tip at ({x:.0f}, {y:.0f})"}
+        return self.edit(request, state, shown_tool, editor_state, points=points, pending=pending, retry=SAVE_AGAIN,
+                         fn=lambda u, st: actions.set_tip(self.store, u, st["video_id"], st["frame_index"], tool,
+                                                          pending["version"], (x, y)))
+
+    def on_save(self, value: Any, state: dict | None, tool: str, editor_state: dict | None, request: Any) -> Screen:
+        """Save again what a full disk or a read-only database left unsaved.
+
+        A tip kept in the editor state is saved on its own frame (with the version it was set
+        on, so a change made meanwhile is a conflict); on the Paint tab the editor's current
+        mask is saved as a stroke would be. Anything else was saved as it was made.
+        """
+        self.user(request)  # only a logged-in user learns what waits
+        pending = (editor_state or {}).get("pending")
+        if pending and pending.get("kind") == "tip":
+            if not state or (state.get("video_id"), state.get("frame_index")) != (pending["video_id"], pending["frame_index"]):
+                state = {**(state or {}), "video_id": pending["video_id"], "frame_index": pending["frame_index"]}
+            return self.save_tip(request, state, tool, editor_state, tuple(pending["tip_xy"]), tool=pending["tool"],
+                                 version=int(pending["version"]))
+        if (editor_state or {}).get("active") and value and value.get("background") is not None:
+            return self.on_paint(value, state, tool, editor_state, request)
+        return Screen(status=views.status_html("nothing waits to be saved: every change is saved as you make it", "info"))
 
     def on_refine(self, state: dict | None, tool: str, points: list, editor_state: dict | None, request: Any) -> Screen:
         if not points:
@@ -370,6 +377,12 @@ class UiHandlers:
                 conflict_message(exc, what="Stroke") + " Press v then b to paint on it.", "error"))
         except StoreError as exc:
             return Screen(status=views.status_html(str(exc), "error"))
+        except DBAPIError as exc:  # the editor keeps the painted layer: Save sends it again
+            fault = storage_fault(exc)
+            if fault is None:
+                raise
+            return Screen(status=views.status_html(fault_message(
+                fault, SAVE_AGAIN, kept=f"Your painted {entry['tool']} mask (frame {entry['frame_index']})"), "error"))
         if not result.changed:
             return Screen()
         est = dict(editor_state)
@@ -381,31 +394,6 @@ class UiHandlers:
         screen = self.render(user, view, tool, est, message=result.message, warnings=result.warnings, editor=False, queue=True)
         screen.editor_state = est
         return screen
-
-
-def conflict_message(exc: EditConflict, what: str = "Change") -> str:
-    cur = exc.current
-    who = cur.author or cur.source
-    return (
-        f"{what} not saved: the {cur.tool} label was changed by {who} meanwhile (now v{cur.version}, "
-        f"you edited v{exc.expected_version}). Showing the current version (v{cur.version}); edit again if needed."
-    )
-
-
-def cache_jpeg(img: Any, name: str) -> str:
-    """The overview frame as a JPEG file in Gradio's cache (OpenCV encodes it in ~2 ms)."""
-    from gradio.processing_utils import save_bytes_to_cache
-    from gradio.utils import get_upload_folder
-
-    return save_bytes_to_cache(encode_jpeg(img), name, get_upload_folder())
-
-
-def cache_png(img: Any, name: str) -> str:
-    """Encode with OpenCV (fast, lossless) straight into Gradio's file cache; returns the path."""
-    from gradio.processing_utils import save_bytes_to_cache
-    from gradio.utils import get_upload_folder
-
-    return save_bytes_to_cache(encode_png(img), name, get_upload_folder())
 
 
 __all__ = ["POINT_MODES", "Screen", "UiConfig", "UiHandlers"]

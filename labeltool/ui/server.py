@@ -22,8 +22,10 @@ from typing import Any
 from urllib.parse import quote, urlsplit
 
 from fastapi import Form, Request
+from sqlalchemy.exc import DBAPIError
 
 from labeltool.store import Store
+from labeltool.store.faults import storage_fault
 from labeltool.ui.auth import GATE_RECHECK_S, SESSION_COOKIE, SESSION_TTL, AuthError, login, logout, token_from_request, user_for_token
 from labeltool.ui.handlers import UiConfig
 
@@ -129,6 +131,13 @@ def create_app(store: Store, config: UiConfig | None = None) -> Any:
         except AuthError as exc:
             page = login_page(error=str(exc), next_path=next, user_name=username)
             return HTMLResponse(page, status_code=401 if "wrong" in str(exc) else 429, headers={"cache-control": "no-store"})
+        except DBAPIError as exc:  # a log-in writes (attempt, session): a full disk or read-only store refuses it
+            fault = storage_fault(exc)
+            if fault is None:
+                raise
+            page = login_page(error=f"Cannot log in now: {fault.message('log in again')}.", next_path=next,
+                              user_name=username)
+            return HTMLResponse(page, status_code=503, headers={"cache-control": "no-store"})
         response = RedirectResponse(_safe_next(next), status_code=303)
         response.set_cookie(
             SESSION_COOKIE, token, max_age=int(SESSION_TTL.total_seconds()), httponly=True, samesite="strict",
