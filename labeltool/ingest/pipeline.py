@@ -22,7 +22,6 @@ from tqdm import tqdm
 from labeltool.ingest.jigsaws import InputError, VideoSource, check_file_name, discover, load_kinematics
 from labeltool.ingest.video import (
     MAX_PIXELS,
-    count_decodable,
     downsample_step,
     encode_jpeg,
     file_sha256,
@@ -102,7 +101,22 @@ def prepare_video(
         raise InputError(source.meta_error)
     info = probe(source.path)
     kinematics = load_kinematics(source.kinematics_path) if source.kinematics_path else None
-    decodable = count_decodable(source.path)
+    step = downsample_step(info.fps, options.fps)
+    if bar is not None:
+        bar.reset(total=info.frame_count or None)
+    size_wh = tuple(options.size_wh) if options.size_wh else info.size_wh
+    frames: list[NewFrame] = []
+    grabbed = [0]  # one pass: frames are decoded once, truncation is checked on what decoded
+
+    def on_frame() -> None:
+        grabbed[0] += 1
+        if bar is not None:
+            bar.update()
+
+    for i, (src, bgr) in enumerate(iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame)):
+        row = src if kinematics is not None and src < kinematics.shape[0] else None
+        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=encode_jpeg(bgr), kinematics_row=row))
+    decodable = grabbed[0]
     if decodable == 0:
         raise InputError(f"{source.path}: the video has no decodable frames; re-export it or remove it from the folder")
     if info.frame_count and decodable < info.frame_count - TRUNCATION_TOLERANCE:
@@ -111,15 +125,6 @@ def prepare_video(
             f"but only {decodable} decode; re-export the video"
         )
     note = align_kinematics(decodable, kinematics.shape[0], str(source.kinematics_path)) if kinematics is not None else None
-    step = downsample_step(info.fps, options.fps)
-    if bar is not None:
-        bar.reset(total=decodable)
-    size_wh = tuple(options.size_wh) if options.size_wh else info.size_wh
-    frames: list[NewFrame] = []
-    on_frame = bar.update if bar is not None else None
-    for i, (src, bgr) in enumerate(iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame)):
-        row = src if kinematics is not None and src < kinematics.shape[0] else None
-        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=encode_jpeg(bgr), kinematics_row=row))
     meta = source.meta
     return NewVideo(
         name=source.name, source_path=str(source.path.resolve()), content_hash=content_hash,

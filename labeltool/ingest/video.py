@@ -106,18 +106,6 @@ def iter_frames(
         cap.release()
 
 
-def count_decodable(path: Path) -> int:
-    """Number of frames OpenCV can actually grab (detects truncation)."""
-    cap = _open(path)
-    n = 0
-    try:
-        while cap.grab():
-            n += 1
-    finally:
-        cap.release()
-    return n
-
-
 def encode_jpeg(bgr: np.ndarray, quality: int = JPEG_QUALITY) -> bytes:
     ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
