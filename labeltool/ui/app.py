@@ -188,7 +188,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
         wire(overview.select, h.on_click, [view_st, tool, mode, points_st, editor_st], OUT_FRAME, with_event=True,
              then_queue=True)
         wire(refine_btn.click, h.on_refine, with_points, OUT_FRAME, show_progress="minimal", then_queue=True)
-        wire(clear_pts_btn.click, h.on_clear_points, base, OUT_FRAME)
+        wire(clear_pts_btn.click, h.on_clear_points, with_points, OUT_FRAME)
         for btn, status_, name in ((accept_btn, "accepted", "accept"), (reject_btn, "rejected", "reject")):
             wire(btn.click, lambda s, t, e, r, st=status_: h.on_status(s, t, e, st, r), base, OUT_LIGHT, name=name,
                  then_queue=True)

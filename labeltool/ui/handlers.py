@@ -309,10 +309,13 @@ class UiHandlers:
         return self.edit(request, state, tool, editor_state, fn=lambda u, st: actions.refine_with_points(
             self.store, u, st["video_id"], st["frame_index"], tool, st["versions"][tool], pts, refiner=self.segmenter()))
 
-    def on_clear_points(self, state: dict | None, tool: str, editor_state: dict | None, request: Any) -> Screen:
+    def on_clear_points(self, state: dict | None, tool: str, points: list | None, editor_state: dict | None,
+                        request: Any) -> Screen:
         if not state:
             return Screen()
         user = self.user(request)
+        if not points:  # nothing to clear: leave the frame alone (an Esc must not redraw an older frame)
+            return Screen(status=views.status_html("no points to clear", "info"))
         view = self.view(user, state["video_id"], state["frame_index"])
         return self.render(user, view, tool, editor_state, message="points cleared", kind="info", editor=False)
 

@@ -94,6 +94,18 @@ def test_points_accumulate_and_refine_saves_a_new_mask(ui_store, handlers, video
     assert _stored(ui_store, videos[B], 2, "left").status is LabelStatus.CORRECTED
 
 
+def test_clear_points_redraws_only_when_there_are_points(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    state = handlers._open(req, videos[B], 2, "left", None).view
+    cleared = handlers.on_clear_points(state, "left", [[10.0, 10.0, 1]], None, req)
+    assert cleared.points == [] and cleared.overview and "points cleared" in cleared.status
+    # nothing to clear (Esc pressed anywhere): the frame on the page is left alone, so a late
+    # answer cannot put an older frame back over a newer one
+    idle = handlers.on_clear_points(state, "left", [], None, req)
+    assert "no points to clear" in idle.status
+    assert idle.overview is None and idle.view is None and idle.header is None and idle.points is None
+
+
 def test_paint_events_are_saved_to_the_frame_they_were_painted_on(ui_store, handlers, videos):
     req = _req(ui_store, "rita")
     vid = videos[B]
