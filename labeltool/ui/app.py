@@ -151,15 +151,25 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                  "videos": videos, "user": user_html, "dashboard": dash_tab}
 
         def wire(trigger: Any, fn: Callable[..., Screen], inputs: list, outs: tuple[str, ...], *,
-                 with_event: bool = False, name: str | None = None, then_queue: bool = False, **opts: Any) -> None:
-            """Connect ``trigger`` to a handler that may change only the ``outs`` parts of the page."""
+                 with_event: bool = False, name: str | None = None, then_queue: bool = False,
+                 navigates: bool = False, **opts: Any) -> None:
+            """Connect ``trigger`` to a handler that may change only the ``outs`` parts of the page.
+
+            ``navigates``: the event opens another frame; answers of events that started
+            before it no longer redraw the frame (:class:`~labeltool.ui.screen.EventOrder`).
+            """
             name = name or getattr(fn, "__name__", "event")
             order = [n for n in names if n in outs]
 
             def _call(*args: Any) -> tuple:
                 t0 = time.perf_counter()
+                session = getattr(args[-1], "session_hash", None)
+                ticket = h.order.begin(session, navigates=navigates)
                 try:
-                    return fn(*args).as_tuple(order)
+                    screen = fn(*args)
+                    if h.order.superseded(session, ticket):
+                        screen = screen.status_only()
+                    return screen.as_tuple(order)
                 finally:
                     h.timings.append((name, time.perf_counter() - t0))
 
@@ -175,13 +185,13 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
 
         base = [view_st, tool, editor_st]
         with_points = [view_st, tool, points_st, editor_st]
-        wire(blocks.load, h.on_load, [tool, editor_st], tuple(names))
-        wire(videos.input, h.on_video, [videos, tool, editor_st], OUT_OPEN, api_name="video")
-        wire(prev_btn.click, lambda s, t, e, r: h.on_step(s, t, e, -1, r), base, OUT_FRAME, name="prev")
-        wire(next_btn.click, lambda s, t, e, r: h.on_step(s, t, e, +1, r), base, OUT_FRAME, name="next")
-        wire(unfinished_btn.click, h.on_next_unfinished, base, OUT_FRAME, then_queue=True)
-        wire(jump_btn.click, h.on_jump, [*base, jump_box], OUT_FRAME)
-        wire(jump_box.submit, h.on_jump, [*base, jump_box], OUT_FRAME)
+        wire(blocks.load, h.on_load, [tool, editor_st], tuple(names), navigates=True)
+        wire(videos.input, h.on_video, [videos, tool, editor_st], OUT_OPEN, api_name="video", navigates=True)
+        wire(prev_btn.click, lambda s, t, e, r: h.on_step(s, t, e, -1, r), base, OUT_FRAME, name="prev", navigates=True)
+        wire(next_btn.click, lambda s, t, e, r: h.on_step(s, t, e, +1, r), base, OUT_FRAME, name="next", navigates=True)
+        wire(unfinished_btn.click, h.on_next_unfinished, base, OUT_FRAME, then_queue=True, navigates=True)
+        wire(jump_btn.click, h.on_jump, [*base, jump_box], OUT_FRAME, navigates=True)
+        wire(jump_box.submit, h.on_jump, [*base, jump_box], OUT_FRAME, navigates=True)
         wire(tool.input, lambda s, t, p, e, r: h.on_tool(s, t, p, e, r), with_points, OUT_FRAME, name="tool")
         wire(review_tab.select, lambda s, t, e, r: h.on_tab(s, t, e, False, r), base, OUT_FRAME, name="review_tab")
         wire(paint_tab.select, lambda s, t, e, r: h.on_tab(s, t, e, True, r), base, OUT_FRAME, name="paint_tab")

@@ -23,17 +23,8 @@ from labeltool.ui.actions import FrameView
 from labeltool.ui.auth import SessionUser, require_user
 from labeltool.ui.messages import SAVE_AGAIN, conflict_message, fault_message
 from labeltool.ui.render import LayerError, editor_layers_to_mask, image_signature
-from labeltool.ui.screen import (
-    Screen,
-    UiConfig,
-    cache_jpeg,
-    cache_png,
-    edit_target,
-    editor_state_of,
-    light_view,
-    need_view,
-    state_view,
-)
+from labeltool.ui.screen import EventOrder, Screen, UiConfig, cache_jpeg, cache_png, edit_target, editor_state_of
+from labeltool.ui.screen import light_view, need_view, state_view
 from labeltool.ui.worklist import done_count, frame_items, next_unfinished, visible_videos
 
 MAX_EDITOR_ENTRIES = 8
@@ -50,6 +41,7 @@ class UiHandlers:
         self._sam2_lock = threading.Lock()
         self.frames = actions.FrameCache(store)
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
+        self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
 
     def view(self, user: SessionUser, video_id: int, index: int, *, prefetch: bool = True) -> FrameView:
         """Load a frame view through the decoded-frame cache; decode the neighbours meanwhile."""

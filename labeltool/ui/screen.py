@@ -4,6 +4,8 @@ file cache)."""
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -33,6 +35,10 @@ class Screen:
     @classmethod
     def names(cls) -> list[str]:
         return [f.name for f in fields(cls)]
+
+    def status_only(self) -> "Screen":
+        """The same answer without anything that redraws the frame (for a superseded event)."""
+        return Screen(status=self.status)
 
     def as_tuple(self, names: list[str]) -> tuple:
         import gradio as gr
@@ -94,3 +100,34 @@ def cache_png(img: Any, name: str) -> str:
     from gradio.utils import get_upload_folder
 
     return save_bytes_to_cache(encode_png(img), name, get_upload_folder())
+
+
+class EventOrder:
+    """Keeps a late answer from drawing an older frame over a newer one.
+
+    Gradio runs different event listeners of one page concurrently, so an answer computed for
+    the frame that was open (a redraw, a save) can arrive after the user moved to another
+    frame. Every event takes a ticket when it starts; a navigation (open, next, jump) also
+    marks the page's session. An answer whose ticket is older than the page's latest
+    navigation is *superseded*: only its status line is shown (the edit it made is saved).
+    """
+
+    def __init__(self, max_sessions: int = 4096) -> None:
+        self._lock = threading.Lock()
+        self._ticket = 0
+        self._last_nav: OrderedDict[str, int] = OrderedDict()
+        self._max = max_sessions
+
+    def begin(self, session: str | None, *, navigates: bool) -> int:
+        with self._lock:
+            self._ticket += 1
+            if navigates and session is not None:
+                self._last_nav[session] = self._ticket
+                self._last_nav.move_to_end(session)
+                while len(self._last_nav) > self._max:
+                    self._last_nav.popitem(last=False)
+            return self._ticket
+
+    def superseded(self, session: str | None, ticket: int) -> bool:
+        with self._lock:
+            return session is not None and self._last_nav.get(session, 0) > ticket

@@ -21,7 +21,18 @@ from labeltool.store import Store
 from labeltool.store.labels import get_label
 from labeltool.store.videos import get_frame, get_video
 
-from tests.ui.browser import jump, launch, login, open_paint, overview_point, shot, stroke, wait_frame, wait_status
+from tests.ui.browser import (
+    frame_index,
+    jump,
+    launch,
+    login,
+    open_paint,
+    overview_point,
+    shot,
+    stroke,
+    wait_frame,
+    wait_status,
+)
 from tests.ui.conftest import PASSWORD
 
 pytestmark = pytest.mark.browser
@@ -201,6 +212,30 @@ def test_resident_cannot_open_another_residents_video(live, page_for):
     assert resp.status != 200 or "not assigned to you" in body, body[:400]
     assert "frame.png" not in body and ".jpeg" not in body and "Suturing_D001" not in body, body[:400]
     shot(page, "09_resident_dropdown")
+
+
+def test_refine_then_an_immediate_jump_ends_on_the_jumped_to_frame(live, page_for):
+    """Refine (GrabCut, the slowest action) then a jump at once: the page ends on the jumped-to
+    frame and the refine is saved on the frame it was for (the event-order guard must neither
+    drop the jump's answer nor let the refine's redraw frame 6; see tests/ui/test_screen.py)."""
+    srv, store = live
+    page = page_for("rita")
+    _choose_video(page, "Suturing_B001")
+    jump(page, 6)
+    ys, xs = np.nonzero(_label(store, B, 6, "left").mask)
+    page.keyboard.press("+")
+    page.mouse.click(*overview_point(page, float(xs[len(xs) // 2]), float(ys[len(ys) // 2])))
+    wait_status(page, r"press Refine")
+    page.keyboard.press("f")
+    page.locator("#lt-jump input").fill("9")
+    page.click("#lt-jump-go")
+    deadline = time.monotonic() + 30
+    while _label(store, B, 6, "left").status is not LabelStatus.CORRECTED and time.monotonic() < deadline:
+        time.sleep(0.05)  # the refine is saved on frame 6 (its status line may be overwritten at once)
+    assert _label(store, B, 6, "left").status is LabelStatus.CORRECTED
+    wait_frame(page, 9)
+    time.sleep(1.0)  # any answer still on its way has arrived
+    assert frame_index(page) == 9 and "9" in page.inner_text("#lt-header")
 
 
 def test_lead_sees_every_video_and_the_dashboard_tab(live, page_for):
