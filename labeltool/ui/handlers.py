@@ -25,7 +25,7 @@ from labeltool.ui.messages import SAVE_AGAIN, conflict_message, fault_message
 from labeltool.ui.render import LayerError, editor_layers_to_mask, image_signature
 from labeltool.ui.screen import EventOrder, Screen, UiConfig, cache_jpeg, cache_png, edit_target, editor_state_of
 from labeltool.ui.screen import light_view, need_view, state_view
-from labeltool.ui.worklist import done_count, frame_items, next_unfinished, visible_videos
+from labeltool.ui.worklist import frame_items, next_unfinished, visible_videos
 
 MAX_EDITOR_ENTRIES = 8
 POINT_MODES = {"Set tip": None, "Add + point": 1, "Add − point": 0}
@@ -231,18 +231,19 @@ class UiHandlers:
 
     def _after_edit(self, user: SessionUser, st: dict, tool: str, editor_state: dict | None, result: Any, *,
                     points: list | None, reload_editor: bool, light: bool) -> Screen:
-        """The screen after a saved change: the light status-only update or the reloaded frame."""
+        """The screen after a saved change: the light status-only update or the reloaded frame.
+
+        The queue table and progress bar are not part of the answer: every edit event is
+        followed by its own queue refresh (``then_queue`` in :mod:`labeltool.ui.app`), so the
+        saved edit is on screen before the table is recomputed.
+        """
         if light and set(result.records) == set(TOOLS):
             view = light_view(st, result.records)
-            screen = self.render(user, view, tool, editor_state, message=result.message, warnings=result.warnings,
-                                 light=True)
-            done = self.store.read(lambda s: done_count(s, view.video_id, view.lane))
-            screen.progress = views.progress_bar(done, view.frame_count)
-            return screen
+            return self.render(user, view, tool, editor_state, message=result.message, warnings=result.warnings,
+                               light=True)
         view = self.view(user, st["video_id"], st["frame_index"], prefetch=False)
         return self.render(user, view, tool, editor_state, message=result.message, warnings=result.warnings,
-                           points=points, queue=not light, editor=None if reload_editor else False, light=light,
-                           meta=False)
+                           points=points, editor=None if reload_editor else False, light=light, meta=False)
 
     def on_click(self, state: dict | None, tool: str, mode: str, points: list, editor_state: dict | None,
                  evt: Any, request: Any) -> Screen:

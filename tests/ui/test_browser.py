@@ -236,6 +236,15 @@ def test_refine_then_an_immediate_jump_ends_on_the_jumped_to_frame(live, page_fo
     wait_frame(page, 9)
     time.sleep(1.0)  # any answer still on its way has arrived
     assert frame_index(page) == 9 and "9" in page.inner_text("#lt-header")
+    # accepting the frame saves at once; the queue and progress bar follow in their own refresh
+    done = int(page.get_attribute("#lt-progress", "data-done"))
+    page.keyboard.press("Shift+A")
+    page.wait_for_function(
+        "(d) => { const p = document.querySelector('#lt-progress');"
+        " return p && Number(p.dataset.done) === d + 1 && !document.querySelector('#lt-queue tr[data-frame=\"9\"]'); }",
+        arg=done, timeout=20_000,
+    )
+    assert _label(store, B, 9, "left").status is LabelStatus.ACCEPTED
 
 
 def test_lead_sees_every_video_and_the_dashboard_tab(live, page_for):
