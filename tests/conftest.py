@@ -14,6 +14,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from labeltool.store import Store  # noqa: E402
+from tests.db import copy_db  # noqa: E402
 
 SYNTH_SEED = 11  # a seed no proposer was tuned on
 
@@ -81,14 +82,7 @@ def ingested_db(tmp_path_factory: pytest.TempPathFactory, synth_dir: Path) -> Pa
 @pytest.fixture
 def ingested_store(ingested_db: Path, tmp_path: Path):
     """A private writable copy of the ingested store."""
-    import sqlite3
-
-    dst = tmp_path / "ingested.db"
-    src = sqlite3.connect(ingested_db)
-    out = sqlite3.connect(dst)
-    src.backup(out)
-    src.close()
-    out.close()
+    dst = copy_db(ingested_db, tmp_path / "ingested.db")
     s = Store.open(f"sqlite:///{dst}")
     yield s
     s.close()

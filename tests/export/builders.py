@@ -13,7 +13,6 @@ B001/C001 train and D001 val, and these edits on Suturing_B001 (see ``SPECIAL``)
 
 from __future__ import annotations
 
-import sqlite3
 from pathlib import Path
 
 import cv2
@@ -128,14 +127,6 @@ def label_store_from_gt(store: Store, synth_dir: Path, *, videos: dict[str, str]
                                action="accept" if record.status is LabelStatus.ACCEPTED else "absent")
 
     store.write(write)
-
-
-def copy_db(src: Path, dst: Path) -> Path:
-    a, b = sqlite3.connect(src), sqlite3.connect(dst)
-    a.backup(b)
-    a.close()
-    b.close()
-    return dst
 
 
 def files_bytes(root: Path, *parts: str) -> dict[str, bytes]:

@@ -22,6 +22,7 @@ from labeltool.store.models import Frame, Label, Proposal, Run, Video
 from labeltool.store.users import add_user
 from labeltool.store.videos import list_videos
 from labeltool.synth import load_ground_truth
+from tests.db import copy_db
 
 
 def _count(store, model, *where):
@@ -31,12 +32,7 @@ def _count(store, model, *where):
 @pytest.fixture(scope="module")
 def proposed_db(tmp_path_factory, ingested_db):
     """The ingested synthetic store (seed 11) after one classical run."""
-    import sqlite3
-
-    path = tmp_path_factory.mktemp("proposed") / "store.db"
-    src, dst = sqlite3.connect(ingested_db), sqlite3.connect(path)
-    src.backup(dst)
-    src.close(), dst.close()
+    path = copy_db(ingested_db, tmp_path_factory.mktemp("proposed") / "store.db")
     store = Store.open(f"sqlite:///{path}")
     summary = run_proposer(store, build_proposer("classical"))
     assert summary.frames_done == _count(store, Frame)

@@ -3,7 +3,8 @@ from pathlib import Path
 import pytest
 
 from labeltool.store import Store
-from tests.export.builders import copy_db, label_store_from_gt
+from tests.db import copy_db
+from tests.export.builders import label_store_from_gt
 
 
 @pytest.fixture(scope="session")

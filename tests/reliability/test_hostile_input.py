@@ -44,7 +44,7 @@ from labeltool.ui import actions, auth
 from labeltool.ui.actions import ActionError
 from labeltool.ui.auth import SessionUser
 from labeltool.ui.worklist import AccessDenied
-from tests.export.builders import copy_db
+from tests.db import copy_db
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
 from tests.reliability.conftest import snapshot_changes, store_snapshot, tree_snapshot
 from tests.ui.conftest import PASSWORD

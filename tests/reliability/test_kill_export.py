@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.export.builders import copy_db
+from tests.db import copy_db
 
 KILLS = 20
 

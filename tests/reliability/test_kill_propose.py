@@ -18,7 +18,7 @@ from sqlalchemy import func, select
 
 from labeltool.store import Store
 from labeltool.store.models import Frame, Label, Proposal, Run
-from tests.export.builders import copy_db
+from tests.db import copy_db
 
 KILLS = 20
 

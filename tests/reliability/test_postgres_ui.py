@@ -22,7 +22,7 @@ from labeltool.store.videos import get_video
 from labeltool.ui.dashboard import dashboard_outputs
 from labeltool.ui.handlers import UiHandlers
 
-from tests.export.builders import copy_db
+from tests.db import copy_db
 from tests.reliability.conftest import ImageClick, clone_database, settle_overview
 from tests.ui.browser import jump, login, overview_point, shot, wait_status
 from tests.ui.conftest import PASSWORD

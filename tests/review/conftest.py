@@ -6,7 +6,7 @@ import pytest
 
 from labeltool.store import Store
 from tests.review.builders import build_review_store
-from tests.sample.builders import copy_db
+from tests.db import copy_db
 
 
 @pytest.fixture(scope="session")

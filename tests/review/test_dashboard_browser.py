@@ -14,7 +14,7 @@ import pytest
 
 from labeltool.store import Store
 from tests.review.builders import PASSWORDS
-from tests.sample.builders import copy_db
+from tests.db import copy_db
 
 pytestmark = pytest.mark.browser
 

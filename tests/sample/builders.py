@@ -8,7 +8,6 @@ the sampler's difficulty is an exact, known function of ``d`` (no noise unless a
 
 from __future__ import annotations
 
-import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -102,9 +101,3 @@ def expected_difficulty(spec: VideoSpec) -> float:
     return (d + d + min(1.0, 20 * d / 20.0) + missing) / 4
 
 
-def copy_db(src: Path, dst: Path) -> Path:
-    a, b = sqlite3.connect(src), sqlite3.connect(dst)
-    a.backup(b)
-    a.close()
-    b.close()
-    return dst

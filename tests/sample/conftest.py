@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from labeltool.store import Store
-from tests.sample.builders import add_videos, copy_db, video_specs
+from tests.db import copy_db
+from tests.sample.builders import add_videos, video_specs
 
 N_VIDEOS = 40
 SPEC_SEED = 3

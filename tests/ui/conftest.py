@@ -14,6 +14,7 @@ import pytest
 
 from labeltool.record import TOOLS, LabelRecord
 from labeltool.store import Store
+from tests.db import copy_db
 
 PASSWORD = "correct-horse-9"
 USERS = {  # name -> role
@@ -100,13 +101,7 @@ def populate(store: Store, synth_dir: Path) -> dict:
 @pytest.fixture(scope="session")
 def ui_db(tmp_path_factory: pytest.TempPathFactory, ingested_db: Path, synth_dir: Path) -> Path:
     """The ingested store plus :func:`populate` (built once; tests copy it)."""
-    import sqlite3
-
-    path = tmp_path_factory.mktemp("ui") / "ui.db"
-    src, dst = sqlite3.connect(ingested_db), sqlite3.connect(path)
-    src.backup(dst)
-    src.close()
-    dst.close()
+    path = copy_db(ingested_db, tmp_path_factory.mktemp("ui") / "ui.db")
     s = Store.open(f"sqlite:///{path}")
     populate(s, synth_dir)
     s.close()
@@ -116,13 +111,7 @@ def ui_db(tmp_path_factory: pytest.TempPathFactory, ingested_db: Path, synth_dir
 @pytest.fixture
 def ui_store(ui_db: Path, tmp_path: Path):
     """A private writable copy of the populated UI store."""
-    import sqlite3
-
-    dst = tmp_path / "ui.db"
-    src, out = sqlite3.connect(ui_db), sqlite3.connect(dst)
-    src.backup(out)
-    src.close()
-    out.close()
+    dst = copy_db(ui_db, tmp_path / "ui.db")
     s = Store.open(f"sqlite:///{dst}")
     yield s
     s.close()

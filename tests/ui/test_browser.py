@@ -7,7 +7,6 @@ one server and store.
 from __future__ import annotations
 
 import json
-import sqlite3
 import time
 import urllib.error
 import urllib.request
@@ -21,6 +20,7 @@ from labeltool.store import Store
 from labeltool.store.labels import get_label
 from labeltool.store.videos import get_frame, get_video
 
+from tests.db import copy_db
 from tests.ui.browser import (
     frame_index,
     jump,
@@ -45,11 +45,7 @@ def live(ui_db: Path, tmp_path_factory: pytest.TempPathFactory):
     """(server, store) over a private copy of the populated store."""
     from labeltool.ui.server import ServerThread
 
-    path = tmp_path_factory.mktemp("live") / "live.db"
-    src, dst = sqlite3.connect(ui_db), sqlite3.connect(path)
-    src.backup(dst)
-    src.close()
-    dst.close()
+    path = copy_db(ui_db, tmp_path_factory.mktemp("live") / "live.db")
     store = Store.open(f"sqlite:///{path}")
     with ServerThread(store) as srv:
         yield srv, store
@@ -350,11 +346,7 @@ def test_no_outbound_network_when_building_serving_and_loading_the_page(ui_db, t
     from labeltool.ui.server import ServerThread
 
     sys.addaudithook(_audit)
-    path = tmp_path / "net.db"
-    src, dst = sqlite3.connect(ui_db), sqlite3.connect(path)
-    src.backup(dst)
-    src.close()
-    dst.close()
+    path = copy_db(ui_db, tmp_path / "net.db")
     store = Store.open(f"sqlite:///{path}")
     _WATCH["on"] = True
     try:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.db import copy_db
+
 
 def _free_port() -> int:
     with socket.socket() as sock:
@@ -23,13 +25,7 @@ def _labeltool(*args: str) -> list[str]:
 
 
 def test_serve_prints_the_url_warns_off_loopback_and_serves_the_login_page(ui_db: Path, tmp_path: Path):
-    import sqlite3
-
-    db = tmp_path / "serve.db"
-    src, dst = sqlite3.connect(ui_db), sqlite3.connect(db)
-    src.backup(dst)
-    src.close()
-    dst.close()
+    db = copy_db(ui_db, tmp_path / "serve.db")
     port = _free_port()
     proc = subprocess.Popen(
         _labeltool("--db", f"sqlite:///{db}", "serve", "--host", "0.0.0.0", "--port", str(port)),
