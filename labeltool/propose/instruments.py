@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import cv2
 import numpy as np
 
+from labeltool.propose.tips import major_axis
 from labeltool.record import TOOLS
 
 if TYPE_CHECKING:
@@ -146,27 +147,21 @@ def _line_kernel(axis_xy: np.ndarray, length: int) -> np.ndarray:
 
 
 def _wrist_axis(body: np.ndarray, reg: Region, size_hw: tuple[int, int], radius: float) -> np.ndarray:
-    """Unit xy direction of the body's distal part (the clevis), pointing away from the entry."""
+    """Unit xy direction of the body's distal part (the clevis); the sign is arbitrary.
+
+    The distal end is the one away from where the region enters the frame (for a tracked
+    piece that touches no border, the end away from its top-left corner).
+    """
     ys, xs = np.nonzero(body)
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
     contacts = _border_contacts(reg.full(size_hw))
-    if len(contacts):
-        entry = contacts.mean(0) - (reg.x0, reg.y0) + 2.0  # crop coordinates, 2 px padding
-    else:
-        entry = pts.mean(0) - (pts.mean(0) - pts.min(0))
-    axis = _principal(pts)
-    if (pts.mean(0) - entry) @ axis < 0:
-        axis = -axis
+    entry = contacts.mean(0) - (reg.x0, reg.y0) + 2.0 if len(contacts) else pts.min(0)  # crop coords, 2 px pad
+    axis = major_axis(pts)
     along = (pts - entry) @ axis
+    if (pts.mean(0) - entry) @ axis < 0:
+        along = -along
     distal = pts[along > along.max() - 1.5 * radius]
-    wrist = _principal(distal) if len(distal) >= 3 else axis
-    return wrist if wrist @ axis >= 0 else -wrist
-
-
-def _principal(pts: np.ndarray) -> np.ndarray:
-    centred = pts - pts.mean(0)
-    _, vecs = np.linalg.eigh(centred.T @ centred)
-    return vecs[:, 1]
+    return major_axis(distal) if len(distal) >= 3 else axis
 
 
 def _border_contacts(mask: np.ndarray) -> np.ndarray:

@@ -68,7 +68,8 @@ def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ys + y0, xs + x0
 
 
-def _major_axis(points: np.ndarray) -> np.ndarray:
+def major_axis(points: np.ndarray) -> np.ndarray:
+    """Unit direction of largest spread of ``(N, 2)`` points (sign arbitrary)."""
     centred = points - points.mean(0)
     cov = centred.T @ centred / max(len(points) - 1, 1)
     _, vecs = np.linalg.eigh(cov)
@@ -97,13 +98,13 @@ def front_tip(
     scale = mask.shape[1] / REFERENCE_WIDTH
     entry = entry_xy(mask, tool)
     body = _body(mask, ys, xs, body_frac)
-    axis = _major_axis(body if len(body) >= 3 else pts)
+    axis = major_axis(body if len(body) >= 3 else pts)
     if (pts.mean(0) - entry) @ axis < 0:
         axis = -axis
     # Wrist: the distal part of the body (shaft end + clevis), whose axis the jaws straddle.
     along = (body - entry) @ axis
     distal = along > along.max() - distal_px * scale
-    wrist = _major_axis(body[distal]) if distal.sum() >= 3 else axis
+    wrist = major_axis(body[distal]) if distal.sum() >= 3 else axis
     if wrist @ axis < 0:
         wrist = -wrist
     normal = np.array([-wrist[1], wrist[0]])
