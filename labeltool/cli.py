@@ -23,14 +23,30 @@ __all__ = ["USER_ERRORS", "LabeltoolGroup", "StoreRef", "cli", "main", "pass_sto
 @click.option("--videos", "n_videos", default=4, show_default=True, help="Number of videos.")
 @click.option("--seed", default=0, show_default=True)
 @click.option("--duration", "duration_s", default=6.0, show_default=True, help="Seconds per video.")
-def synth(out: Path, n_videos: int, seed: int, duration_s: float) -> None:
-    """Generate a synthetic JIGSAWS-layout dataset with ground truth into OUT."""
+@click.option("--scene", default="jigsaws", show_default=True,
+              type=click.Choice(["jigsaws", "tissue", "boxtrainer", "pad", "mixed"]),
+              help="Look of the videos (docs/synth.md); mixed draws one per video.")
+@click.option("--stats", "stats_only", is_flag=True,
+              help="Print the frame statistics of the videos in OUT next to real JIGSAWS ranges; generate nothing.")
+@click.option("--every", default=3, show_default=True, type=click.IntRange(1), help="--stats: every N-th frame.")
+def synth(out: Path, n_videos: int, seed: int, duration_s: float, scene: str, stats_only: bool, every: int) -> None:
+    """Generate a synthetic JIGSAWS-layout dataset with ground truth into OUT (or, with
+    --stats, measure the frames of the videos in OUT)."""
+    if stats_only:
+        from labeltool.synth.stats import dataset_stats, stats_lines
+
+        try:
+            summary = dataset_stats(out, every=every)
+        except (FileNotFoundError, OSError, ValueError) as exc:
+            raise click.ClickException(str(exc)) from None
+        click.echo("\n".join(stats_lines(summary)))
+        return
     from labeltool.synth import generate_dataset
 
     if n_videos < 1:
         raise click.BadParameter("must be at least 1", param_hint="--videos")
-    trials = generate_dataset(out, n_videos=n_videos, seed=seed, duration_s=duration_s, progress=True)
-    click.echo(f"wrote {len(trials)} videos to {out}: {', '.join(trials)}")
+    trials = generate_dataset(out, n_videos=n_videos, seed=seed, duration_s=duration_s, progress=True, scene=scene)
+    click.echo(f"wrote {len(trials)} {scene} videos to {out}: {', '.join(trials)}")
 
 
 @cli.command()

@@ -58,11 +58,12 @@ def store(db_url: str):
 
 @pytest.fixture(scope="session")
 def synth_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Three 2-second synthetic JIGSAWS videos with ground truth (generated once)."""
+    """Three 2-second synthetic JIGSAWS videos with ground truth (generated once), in the
+    original pink-pad look (``scene="pad"``) that the workflow tests were written against."""
     from labeltool.synth import generate_dataset
 
     out = tmp_path_factory.mktemp("synth")
-    generate_dataset(out, n_videos=3, seed=SYNTH_SEED, duration_s=2.0)
+    generate_dataset(out, n_videos=3, seed=SYNTH_SEED, duration_s=2.0, scene="pad")
     return out
 
 

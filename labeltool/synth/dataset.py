@@ -13,24 +13,25 @@ from __future__ import annotations
 import os
 import re
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from labeltool.synth.backdrop import build_scene
 from labeltool.synth.camera import CameraModel, sample_camera
 from labeltool.synth.geometry import ray_capsule_hits, unit
 from labeltool.synth.ground_truth import GT_DIRNAME, save_ground_truth
 from labeltool.synth.jigsaws_writer import (
     MjpgWriter, kinematics_table, kinematics_text, meta_line, round_like_text,
 )
+from labeltool.synth.presets import DEFAULT_SCENE, SCENE_CHOICES, resolve_scene, sample_look
 from labeltool.synth.props import (
     NEEDLE_RADIUS_M, ThreadLayout, needle_points_held, needle_points_on_pad, sample_thread_layout, thin_objects,
 )
-from labeltool.synth.render import (
-    accumulate, draw_thin, finish_frame, noise_bank, shadow_map, tool_masks, tool_zbuffer,
-)
-from labeltool.synth.scene import PART_NAMES, Scene, build_scene, tool_capsules
+from labeltool.synth.render import accumulate, draw_thin, shadow_map, tool_masks, tool_zbuffer
+from labeltool.synth.scene import PART_NAMES, Scene, tool_capsules
+from labeltool.synth.sensor import Sensor
 from labeltool.synth.skill import PROFILES, SURGEONS, sample_grs, skill_of
 from labeltool.synth.trajectory import Motion, exit_targets, sample_motion
 
@@ -49,10 +50,12 @@ def trial_slots(n_videos: int) -> list[tuple[str, int]]:
 
 
 def _tip_visible(camera: CameraModel, scene: Scene, tip_xyz: np.ndarray, other_caps: np.ndarray) -> bool:
-    """Inside the frame and not hidden by the other tool or the pad."""
+    """Inside the frame and its field of view, and not hidden by the other tool or the pad."""
     w, h = camera.size_wh
     u, v = camera.project(tip_xyz)
     if not (-0.5 <= u < w - 0.5 and -0.5 <= v < h - 0.5):
+        return False
+    if scene.fov[int(round(v)), int(round(u))] < 0.5:
         return False
     ray = unit(tip_xyz)[None, :]
     tol = 0.0005
@@ -69,7 +72,8 @@ def _tip_visible(camera: CameraModel, scene: Scene, tip_xyz: np.ndarray, other_c
 def _needle_at(motion: Motion, j: int, scene: Scene, needle0: dict) -> np.ndarray:
     holder = int(motion.holder[j])
     if holder >= 0:
-        return needle_points_held(motion.tip_xyz[j, holder], motion.rot[j, holder], float(motion.grip_rad[j, holder]))
+        return needle_points_held(motion.tip_xyz[j, holder], motion.rot[j, holder], float(motion.grip_rad[j, holder]),
+                                  jaw_length_m=scene.tool_shapes[holder].jaw_length_m)
     ang = needle0.get("angle", 0.0)
     gs, gw = needle0.get("sw", (0.02, -0.01))
     centre = (gs - NEEDLE_RADIUS_M * np.cos(ang), gw - NEEDLE_RADIUS_M * np.sin(ang))
@@ -78,7 +82,8 @@ def _needle_at(motion: Motion, j: int, scene: Scene, needle0: dict) -> np.ndarra
 
 def _capsules_at(motion: Motion, j: int, scene: Scene) -> np.ndarray:
     return np.stack([
-        tool_capsules(motion.tip_xyz[j, k], motion.rot[j, k], float(motion.grip_rad[j, k]), scene.ports_cam_xyz[k])
+        tool_capsules(motion.tip_xyz[j, k], motion.rot[j, k], float(motion.grip_rad[j, k]), scene.ports_cam_xyz[k],
+                      scene.tool_shapes[k])
         for k in (0, 1)
     ])
 
@@ -119,17 +124,23 @@ class _Trial:
 
 
 def _draw_trial(task: str, surgeon: str, number: int, seed: int, n_frames: int, fps: float,
-                size_wh: tuple[int, int]) -> tuple[_Trial, dict[str, np.random.Generator]]:
-    """Draw camera, scene and motion; returns the trial and the generators still to use."""
+                size_wh: tuple[int, int], scene_name: str = DEFAULT_SCENE) -> tuple[_Trial, dict[str, np.random.Generator]]:
+    """Draw camera, scene and motion; returns the trial and the generators still to use.
+
+    Geometry and motion come from streams that do not depend on the preset, so every preset
+    of a seed renders the same trajectories through the same camera; the appearance has its
+    own streams (``preset`` picks one for ``mixed``, ``look`` draws it).
+    """
     skill = skill_of(surgeon)
     s_idx = SURGEONS.index(surgeon)
     surgeon_rng = np.random.default_rng([seed, s_idx, 7_919])
-    names = ("camera", "scene", "motion", "kinematics", "noise", "meta")
+    names = ("camera", "scene", "motion", "kinematics", "noise", "meta", "preset", "look")
     children = np.random.SeedSequence([seed, s_idx, number]).spawn(len(names))
     rngs = {name: np.random.default_rng(child) for name, child in zip(names, children)}
     camera = sample_camera(surgeon_rng, rngs["camera"], size_wh)
-    scene = build_scene(camera, rngs["scene"])
-    thread = sample_thread_layout(rngs["scene"])
+    look = sample_look(resolve_scene(scene_name, rngs["preset"]), rngs["look"])
+    scene = build_scene(camera, rngs["scene"], look, rngs["look"])
+    thread = replace(sample_thread_layout(rngs["scene"]), rgb=look.thread_rgb)
     targets = exit_targets(camera, scene.pad, scene.ports_cam_xyz)
     motion, needle0 = sample_motion(rngs["motion"], PROFILES[skill], scene.pad, scene.ports_cam_xyz, targets,
                                     n_frames + _EXTRA_FRAMES, fps, sub=_SUB, lead=_LEAD)
@@ -151,7 +162,8 @@ def _render_video(trial: _Trial, path: Path, n_frames: int, fps: float, rng: np.
     """Render and write the video; returns the per-frame masks, capsules and visibility."""
     camera, scene, motion = trial.camera, trial.scene, trial.motion
     w, h = camera.size_wh
-    bank = noise_bank(rng, (w, h), scene.look.noise_sigma)
+    sensor = Sensor(scene, rng)
+    in_view = (scene.fov >= 0.5).reshape(-1)
     masks = np.zeros((n_frames, 2, h, (w + 7) // 8), np.uint8)
     caps_all = np.zeros((n_frames, 2, len(PART_NAMES), 7))
     visible = np.zeros((n_frames, 2), bool)
@@ -173,8 +185,8 @@ def _render_video(trial: _Trial, path: Path, n_frames: int, fps: float, rng: np.
                 thin = draw_thin(scene, lines, zb)
                 accumulate(acc_a, acc_rgb, 1.0 / len(offsets), zb, thin)
                 if off == 0:
-                    masks[f] = np.packbits(tool_masks(zb, thin[0], thin[1]).reshape(2, h, w), axis=-1)
-            writer.write(finish_frame(scene, shadow_map(scene, caps), acc_a, acc_rgb, f / fps, rng, bank))
+                    masks[f] = np.packbits((tool_masks(zb, thin[0], thin[1]) & in_view).reshape(2, h, w), axis=-1)
+            writer.write(sensor.frame(shadow_map(scene, caps), acc_a, acc_rgb, f / fps))
             for k in (0, 1):
                 visible[f, k] = _tip_visible(camera, scene, motion.tip_xyz[j, k], caps[1 - k])
             if on_frame is not None:
@@ -184,7 +196,7 @@ def _render_video(trial: _Trial, path: Path, n_frames: int, fps: float, rng: np.
 
 def generate_trial(
     out_dir: Path, task: str, surgeon: str, number: int, index: int, seed: int,
-    n_frames: int, fps: float, size_wh: tuple[int, int], on_frame=None,
+    n_frames: int, fps: float, size_wh: tuple[int, int], scene: str = DEFAULT_SCENE, on_frame=None,
 ) -> str:
     """Draw, render and write one trial (video, kinematics, ground truth).
 
@@ -193,7 +205,7 @@ def generate_trial(
     JIGSAWS trials do. Returns the trial's meta-file line.
     """
     out_dir = Path(out_dir)
-    trial, rngs = _draw_trial(task, surgeon, number, seed, n_frames, fps, size_wh)
+    trial, rngs = _draw_trial(task, surgeon, number, seed, n_frames, fps, size_wh, scene)
     delta = 0
     if (index + seed) % 4 == 3:
         delta = int(rngs["kinematics"].choice([-3, -2, -1, 1, 2, 3] if n_frames > 3 else [1, 2, 3]))
@@ -223,6 +235,9 @@ def generate_trial(
         "pad": {"origin_xyz": pad.origin_xyz.tolist(), "e1_xyz": pad.e1_xyz.tolist(), "e2_xyz": pad.e2_xyz.tolist(),
                 "normal_xyz": pad.normal_xyz.tolist(), "offset_m": pad.offset_m},
         "ports_cam_xyz": scene.ports_cam_xyz.tolist(),
+        "scene": scene.look.scene, "look": scene.look.summary(),
+        "tool_shapes": [{"kind": t.kind, "jaw_length_m": t.jaw_length_m, "jaw_radius_m": t.jaw_radius_m,
+                         "jaw_tip_radius_m": t.jaw_tip_radius_m} for t in scene.tool_shapes],
         "video": video_path.relative_to(out_dir).as_posix(), "kinematics": kin_path.relative_to(out_dir).as_posix(),
     }
     save_ground_truth(out_dir / GT_DIRNAME / trial.name, meta, arrays)
@@ -232,7 +247,7 @@ def generate_trial(
 def generate_dataset(
     out_dir: Path, n_videos: int = 4, seed: int = 0, duration_s: float = 6.0, fps: float = 30.0,
     size_wh: tuple[int, int] = (640, 480), task: str = "Suturing", progress: bool = False,
-    *, workers: int | None = None,
+    *, workers: int | None = None, scene: str = DEFAULT_SCENE,
 ) -> list[str]:
     """Write ``n_videos`` synthetic JIGSAWS trials under ``out_dir``; returns their names.
 
@@ -241,7 +256,12 @@ def generate_dataset(
     meta and ground-truth files and pixel-identical videos; a trial does not depend on how
     many others are generated. ``workers`` trials are rendered at once, each in its own
     worker process (default: one per CPU core, at most one per trial; 1 renders here).
+    ``scene`` is the look (:mod:`labeltool.synth.presets`): ``jigsaws`` (default),
+    ``tissue``, ``boxtrainer``, ``pad`` (the original pink pad) or ``mixed`` (one per video);
+    a seed gives the same camera and motion whatever the scene.
     """
+    if scene not in SCENE_CHOICES:
+        raise ValueError(f"scene must be one of {', '.join(SCENE_CHOICES)}, got {scene!r}")
     if not re.fullmatch(r"[A-Za-z_]+", task or ""):
         raise ValueError(f"task must be letters or underscores like 'Suturing', got {task!r}")
     if not fps > 0:
@@ -267,7 +287,8 @@ def generate_dataset(
 
     jobs = [
         {"out_dir": str(out_dir), "task": task, "surgeon": surgeon, "number": number, "index": index,
-         "seed": int(seed), "n_frames": n_frames, "fps": float(fps), "size_wh": [int(v) for v in size_wh]}
+         "seed": int(seed), "n_frames": n_frames, "fps": float(fps), "size_wh": [int(v) for v in size_wh],
+         "scene": scene}
         for index, (surgeon, number) in enumerate(slots)
     ]
     try:

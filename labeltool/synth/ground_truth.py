@@ -55,6 +55,8 @@ class GroundTruth:
         n_kinematic_rows: rows in the trial's kinematics file (may differ from ``n_frames``
             by 1-3, as in the real data); ``task``: e.g. ``"Suturing"``.
         pad_normal_xyz, pad_offset_m: the pad plane ``normal . X = offset`` (camera frame).
+        scene: the look preset (``jigsaws``, ``tissue``, ``boxtrainer``, ``pad``); the drawn
+            appearance choices are in ``meta["look"]``; jaw_length_m: per tool.
         meta: the sidecar's JSON as a dict.
     """
 
@@ -69,6 +71,9 @@ class GroundTruth:
         self.n_frames: int = int(meta["n_frames"])
         self.n_kinematic_rows: int = int(meta["n_kinematic_rows"])
         self.camera: CameraModel = camera_from_json(meta["camera"])
+        self.scene: str = meta.get("scene", "pad")  # the preset (sidecars older than presets: the pad look)
+        self.jaw_length_m: tuple[float, float] = tuple(
+            float(t["jaw_length_m"]) for t in meta.get("tool_shapes", [{"jaw_length_m": 0.01}] * 2))
         self.pad_normal_xyz = np.asarray(meta["pad"]["normal_xyz"], dtype=np.float64)
         self.pad_offset_m = float(meta["pad"]["offset_m"])
         missing = [k for k in _ARRAYS if k not in arrays]

@@ -42,11 +42,21 @@ class ThreadLayout:
 
 
 def sample_thread_layout(rng: np.random.Generator) -> ThreadLayout:
-    """A violet braided suture entering from the near edge of the pad."""
+    """A long suture lying on the pad, arriving from outside the view.
+
+    It comes in over the near edge (half the trials) or from one side, and meanders to its
+    loose end near the incision, so that it often runs across the pad and under the tools.
+    The colour here is the original violet; scene presets replace it.
+    """
     end = np.array([rng.uniform(0.015, 0.04), rng.uniform(-0.055, -0.04)])
-    far = np.array([rng.uniform(0.0, 0.08), -0.12])
+    side = rng.random()
+    if side < 0.5:
+        far = np.array([rng.uniform(0.0, 0.08), -0.12])
+    else:
+        far = np.array([0.14 if side < 0.75 else -0.14, rng.uniform(-0.08, 0.03)])
     u = np.linspace(0.0, 1.0, 30)[:, None]
-    wiggle = 0.004 * np.sin(u * rng.uniform(6, 12) + rng.uniform(0, 6)) * np.array([[1.0, 0.2]])
+    amp = rng.uniform(0.003, 0.012)
+    wiggle = amp * np.sin(u * rng.uniform(6, 12) + rng.uniform(0, 6)) * np.array([[1.0, 0.4]])
     lying = far + u * (end - far) + wiggle * np.sin(np.pi * u)
     tint = rng.uniform(-0.03, 0.03)
     return ThreadLayout(
@@ -55,10 +65,11 @@ def sample_thread_layout(rng: np.random.Generator) -> ThreadLayout:
     )
 
 
-def needle_points_held(tip_xyz: np.ndarray, rot: np.ndarray, grip_rad: float, n: int = 18) -> np.ndarray:
+def needle_points_held(tip_xyz: np.ndarray, rot: np.ndarray, grip_rad: float, n: int = 18,
+                       jaw_length_m: float = JAW_LENGTH_M) -> np.ndarray:
     """``(n, 3)`` needle from tail to point when held by a tool with pose ``tip_xyz``, ``rot``."""
     x_dir, y_dir, z_dir = rot[:, 0], rot[:, 1], rot[:, 2]
-    grasp = jaw_pivot(tip_xyz, rot, grip_rad) + 0.7 * JAW_LENGTH_M * z_dir
+    grasp = jaw_pivot(tip_xyz, rot, grip_rad, jaw_length_m) + 0.7 * jaw_length_m * z_dir
     centre = grasp + NEEDLE_RADIUS_M * x_dir
     phi = np.linspace(*NEEDLE_ARC_RAD, n)[:, None]
     return centre + NEEDLE_RADIUS_M * (-np.cos(phi) * x_dir + np.sin(phi) * y_dir)

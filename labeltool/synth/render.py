@@ -1,8 +1,9 @@
 """Rasterise one instant of the scene: instrument z-buffer and shading, needle and thread,
-shadows, and the camera effects (lens blur, lighting drift, vignetting, sensor noise).
+and the tools' shadows (the camera effects are in :mod:`labeltool.synth.sensor`).
 
 Per-pixel buffers are flat ``(H * W,)`` arrays in row-major order. Colours are linear RGB
-in 0..1 until :func:`finish_frame` turns them into a ``(H, W, 3)`` uint8 BGR image.
+in 0..1 until :func:`labeltool.synth.sensor.finish_frame` turns them into a ``(H, W, 3)``
+uint8 BGR image.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from labeltool.synth.props import Polyline
 from labeltool.synth.scene import PART_NAMES, Scene
 
 PARTS = len(PART_NAMES)
-_DARK = np.array([0.07, 0.07, 0.075])  # albedo of the black clevis
 # Materials per capsule part (see scene.PART_NAMES): name, diffuse, specular, shininess,
 # environment reflection.
 _MATERIALS = (
@@ -76,12 +76,7 @@ def _shade(scene: Scene, part: int, tool: int, rays: np.ndarray, t: np.ndarray, 
     """
     look = scene.look
     _, kd, ks, shin, kenv = _MATERIALS[part]
-    if part == 1:
-        albedo = _DARK
-    elif part >= 2:
-        albedo = np.minimum(look.shaft_rgb * 1.25, 1.0)
-    else:
-        albedo = look.shaft_rgb * (1.0 + 0.04 * tool)
+    albedo = look.part_rgb[part] * (1.0 + 0.04 * tool) if part == 0 else look.part_rgb[part]
     rays = rays.astype(np.float32)
     normal = normal.astype(np.float32)
     p = rays * t.astype(np.float32)[:, None]
@@ -97,13 +92,15 @@ def _shade(scene: Scene, part: int, tool: int, rays: np.ndarray, t: np.ndarray, 
     h_along = half @ axis
     h_perp_len = np.sqrt(np.clip(1.0 - h_along * h_along, 1e-6, 1.0))
     n_dot_hp = np.clip((n_dot_h - (normal @ axis) * h_along) / h_perp_len, 0.0, 1.0)
-    spec = ks * (n_dot_hp ** shin * (0.45 + 0.55 * h_perp_len ** 8) + 0.2 * n_dot_h ** (0.2 * shin))
+    gloss = look.shaft_gloss if part == 0 else 1.0  # black shafts: a narrow stripe, little reflection
+    spec = ks * (n_dot_hp ** shin * (0.45 + 0.55 * h_perp_len ** 8) * (0.55 + 0.45 * gloss)
+                 + 0.2 * gloss * n_dot_h ** (0.2 * shin))
     n_dot_v = np.clip(-np.einsum("ij,ij->i", rays, normal), 0.0, 1.0)
     refl_down = np.clip(-((rays + 2.0 * n_dot_v[:, None] * normal) @ scene.pad.normal_xyz.astype(np.float32)), 0, 1)
-    env = kenv * (refl_down[:, None] * (0.45 * look.pad_rgb).astype(np.float32) + (1.0 - refl_down[:, None]) * 0.06)
+    env = kenv * gloss * (refl_down[:, None] * (0.45 * look.pad_rgb).astype(np.float32) + (1.0 - refl_down[:, None]) * 0.06)
     diffuse = (0.10 + kd * n_dot_l * fall) * (0.35 + 0.65 * n_dot_v)
     rgb = diffuse[:, None] * albedo.astype(np.float32) + (spec * fall)[:, None] + env
-    return rgb.astype(np.float32)
+    return (rgb * (look.exposure * look.light_rgb).astype(np.float32)).astype(np.float32)
 
 
 def zbuffer(camera: CameraModel, rays: np.ndarray, pad_depth: np.ndarray, capsules: np.ndarray,
@@ -266,56 +263,3 @@ def shadow_map(scene: Scene, capsules: np.ndarray, fade_m: float = 0.045) -> np.
                 cv2.fillConvexPoly(canvas, poly, dark, cv2.LINE_AA, 4)
     canvas = cv2.GaussianBlur(canvas, (0, 0), 2.0)
     return cv2.resize(canvas, (w, h), interpolation=cv2.INTER_LINEAR)[:h, :w, None].clip(0.0, 1.0)
-
-
-_NOISE_MARGIN = 32
-
-
-def noise_bank(rng: np.random.Generator, size_wh: tuple[int, int], sigma: float, n: int = 3) -> np.ndarray:
-    """Sensor noise ``(n, H + m, W + m, 3)`` int16 in 8-bit steps (std ``255 sigma``);
-    frames add shifted crops of it."""
-    w, h = size_wh
-    shape = (n, h + _NOISE_MARGIN, w + _NOISE_MARGIN, 3)
-    return np.rint(rng.standard_normal(shape, dtype=np.float32) * (255.0 * sigma)).astype(np.int16)
-
-
-def finish_frame(scene: Scene, shadow: np.ndarray, acc_a: np.ndarray, acc_rgb: np.ndarray,
-                 time_s: float, rng: np.random.Generator, bank: np.ndarray) -> np.ndarray:
-    """Composite, then lighting drift, vignette, lens blur and sensor noise.
-
-    Args:
-        shadow: ``(H, W, 1)`` float32 tool shadow on the pad (:func:`shadow_map`).
-        acc_a, acc_rgb: ``(H*W,)`` coverage and ``(H*W, 3)`` premultiplied colour of the
-            exposure-averaged foreground (tools, needle, thread).
-        bank: noise from :func:`noise_bank`; ``rng`` picks the crop.
-
-    Returns:
-        ``(H, W, 3)`` uint8 BGR frame.
-    """
-    w, h = scene.camera.size_wh
-    look = scene.look
-    img = scene.background.copy()
-    flat = img.reshape(-1, 3)
-    shade = shadow.reshape(-1)
-    sidx = np.flatnonzero(shade > 1e-3)
-    flat[sidx] *= 1.0 - look.shadow_strength * shade[sidx, None]
-    idx = np.flatnonzero(acc_a)
-    flat[idx] = flat[idx] * (1.0 - acc_a[idx, None]) + acc_rgb[idx]
-    # Slow exposure / white-balance drift and a wandering light gradient, times vignetting;
-    # all smooth, so built at 1/8 size and upsampled.
-    phase = 2 * np.pi * time_s / look.drift_period_s + look.drift_phase
-    gain = 1.0 + look.drift_amp * np.sin(phase) + look.tint_amp * np.sin(0.7 * phase + np.array([0.0, 2.1, 4.2]))
-    tilt_u = float(0.05 * np.sin(0.5 * phase))
-    tilt_v = float(0.05 * np.cos(0.37 * phase))
-    small = scene.vignette_small
-    sh, sw = small.shape[:2]
-    uu = np.linspace(-0.5, 0.5, sw, dtype=np.float32)[None, :, None]
-    vv = np.linspace(-0.5, 0.5, sh, dtype=np.float32)[:, None, None]
-    gain_small = small * (1.0 + tilt_u * uu + tilt_v * vv) * gain.astype(np.float32)
-    gain_map = cv2.resize(gain_small, (w, h), interpolation=cv2.INTER_LINEAR)
-    out = cv2.convertScaleAbs(cv2.multiply(img, gain_map, scale=255.0))
-    out = cv2.GaussianBlur(out, (0, 0), look.lens_sigma_px)
-    k = int(rng.integers(0, bank.shape[0]))
-    dy, dx = (int(v) for v in rng.integers(0, _NOISE_MARGIN, 2))
-    out = cv2.add(out, bank[k, dy:dy + h, dx:dx + w], dtype=cv2.CV_8U)
-    return cv2.cvtColor(out, cv2.COLOR_RGB2BGR)

@@ -96,7 +96,7 @@ def test_fidelity_gate_fails_with_the_worst_instances_unless_forced(labelled_sto
     index, tool = SPECIAL["parts"]
     strict = ExportOptions(progress=False, min_iou=1.0)
     with pytest.raises(ExportError, match=r"^(\d+) instance\(s\) read back below IoU 1 \(train/Suturing_\w+_\d{6} "
-                                          r"(left|right) IoU 0\.9\d\d,.*--force to export anyway \(nothing was written\)") as err:
+                                          r"(left|right) IoU 0\.9\d\d[,)].*--force to export anyway \(nothing was written\)") as err:
         export_dataset(labelled_store, out_root / "strict", fmt="yolo", options=strict)
     assert not (out_root / "strict").exists()
     forced = export_dataset(labelled_store, out_root / "forced", fmt="yolo",

@@ -41,6 +41,9 @@ def proposed_db(tmp_path_factory, ingested_db):
 
 
 BLIND_SEED = 2027  # never looked at while the classical proposer was tuned (see its docstring)
+# Blind seed of the jigsaws-scene accuracy tests, chosen before the background-model proposer
+# was developed (on seeds 31-35 only) and not rendered until its last change.
+JIGSAWS_BLIND_SEED = 7319
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +53,7 @@ def blind(tmp_path_factory):
     from labeltool.synth import generate_dataset
 
     root = tmp_path_factory.mktemp("blind")
-    generate_dataset(root / "data", n_videos=3, seed=BLIND_SEED, duration_s=2.0)
+    generate_dataset(root / "data", n_videos=3, seed=BLIND_SEED, duration_s=2.0, scene="pad")
     store = Store.open(f"sqlite:///{root / 'store.db'}")
     assert ingest_path(store, root / "data").ok
     run_proposer(store, build_proposer("classical"))

@@ -70,7 +70,8 @@ def test_open_jaws_keep_the_tip_between_them(truths, trial):
             if not gt.visible[f, k] or gt.needle_holder[f] == k:
                 continue
             u, v = np.round(gt.tip_xy[f, k]).astype(int)
-            gap_px = 0.0105 * np.sin(gt.grip_rad[f, k] / 2) * gt.camera.fx / gt.tip_cam_xyz[f, k, 2]
+            reach_m = gt.jaw_length_m[k] + 0.0005  # a jaw plus its offset from the axis
+            gap_px = reach_m * np.sin(gt.grip_rad[f, k] / 2) * gt.camera.fx / gt.tip_cam_xyz[f, k, 2]
             assert ndi.distance_transform_edt(~gt.mask(f, k))[v, u] <= gap_px + 2.5
 
 
