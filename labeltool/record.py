@@ -6,13 +6,35 @@ it came from (a proposer run or a person) and its curation status. Proposers pro
 the store persists it, the UI edits it, the sampler and dashboard read its flags, exporters
 and the 3D evaluation consume it. It validates itself once, on construction, so nothing
 downstream re-checks shapes.
+
+The vocabulary of curation is defined here, once, on :class:`LabelStatus`, and every view
+uses it (the work queue, ``labeltool progress`` and the dashboard, label quality, the
+export, the 3D evaluation, the sampler):
+
+- ``LabelStatus.HUMAN`` = corrected, accepted, rejected, absent: a person has looked at the
+  label. A proposal never replaces it; the sampler leaves such videos out.
+- ``LabelStatus.DONE`` = accepted, rejected, absent: a person's final decision, nothing is
+  left to do on the label. The queue, ``progress`` and the dashboard count these.
+- ``LabelStatus.EXPORTABLE`` = accepted, absent: the done labels that carry a usable answer
+  (an instance, or a known negative). What an export takes by default and what a model
+  should be trained on.
+- ``LabelStatus.HUMAN_MASK`` = corrected, accepted, absent: the mask and tip are a person's.
+  Correction size, inter-annotator agreement and ``evaluate --labels accepted`` read these.
+
+``corrected`` is *not* done: every brush stroke, tip click or refinement is saved at once as
+``corrected``, so a corrected label may be half-way through; accepting it says it is
+finished. A **frame** is done when every tool's label is done (:func:`frame_done`): the
+queue stops listing it, progress counts it, and a default export writes it unless one of
+its tools was rejected (a rejected label is final but unusable: the tool is in the frame
+without a correct mask, so the frame can teach neither tool).
 """
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -22,20 +44,50 @@ TOOLS: tuple[str, str] = ("left", "right")
 
 
 class LabelStatus(str, enum.Enum):
-    """Curation status. Everything but ``proposed`` is a human decision."""
+    """Curation status of one label, and the named sets of the vocabulary (module docstring)."""
 
     PROPOSED = "proposed"    # machine output, nobody has looked at it
-    CORRECTED = "corrected"  # a person changed the mask or tip
+    CORRECTED = "corrected"  # a person changed the mask or tip (and may not be finished)
     ACCEPTED = "accepted"    # a person confirmed it (possibly after correcting)
     REJECTED = "rejected"    # a person says the label is wrong and unusable
     ABSENT = "absent"        # a person says the tool is not in the frame
 
+    # The named sets (assigned below the class, once its members exist).
+    HUMAN: ClassVar[frozenset[LabelStatus]]
+    DONE: ClassVar[frozenset[LabelStatus]]
+    EXPORTABLE: ClassVar[frozenset[LabelStatus]]
+    HUMAN_MASK: ClassVar[frozenset[LabelStatus]]
+
     @property
     def is_human(self) -> bool:
-        return self is not LabelStatus.PROPOSED
+        return self in LabelStatus.HUMAN
+
+    @property
+    def is_done(self) -> bool:
+        return self in LabelStatus.DONE
+
+    @staticmethod
+    def values(statuses: Iterable[LabelStatus]) -> list[str]:
+        """The sorted string values of ``statuses`` (for SQL ``IN`` clauses and JSON)."""
+        return sorted(LabelStatus(s).value for s in statuses)
 
 
-HUMAN_STATUSES = frozenset(s for s in LabelStatus if s.is_human)
+LabelStatus.HUMAN = frozenset({LabelStatus.CORRECTED, LabelStatus.ACCEPTED, LabelStatus.REJECTED, LabelStatus.ABSENT})
+LabelStatus.DONE = frozenset({LabelStatus.ACCEPTED, LabelStatus.REJECTED, LabelStatus.ABSENT})
+LabelStatus.EXPORTABLE = frozenset({LabelStatus.ACCEPTED, LabelStatus.ABSENT})
+LabelStatus.HUMAN_MASK = frozenset({LabelStatus.CORRECTED, LabelStatus.ACCEPTED, LabelStatus.ABSENT})
+HUMAN_STATUSES = LabelStatus.HUMAN  # the older name
+
+HUMAN_SOURCE = "human"  # ``LabelRecord.source`` of a label a person made or changed
+NO_SOURCE = "none"      # ``LabelRecord.source`` of an empty placeholder: nothing stored, nothing proposed
+
+
+def frame_done(statuses: Mapping[str, LabelStatus | str | None]) -> bool:
+    """Whether a frame is done: every tool's label is done (a tool without a label is not).
+
+    ``statuses`` maps tool to status (a :class:`LabelStatus`, its value, or ``None``).
+    """
+    return all(statuses.get(t) is not None and LabelStatus(statuses[t]).is_done for t in TOOLS)
 
 
 def _check_tool(tool: str) -> str:

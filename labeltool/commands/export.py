@@ -8,15 +8,18 @@ from pathlib import Path
 import click
 
 from labeltool.commands.base import StoreRef, cli, pass_store
+from labeltool.record import LabelStatus
 
 
 def _export_options(fn):  # noqa: ANN001, ANN202 - click decorator
     """Options shared by ``export yolo``, ``export yolo-pose`` and ``export coco``."""
     decorators = [
         click.argument("out", type=click.Path(path_type=Path)),
-        click.option("--status", "statuses", multiple=True, default=("accepted",), show_default=True,
+        click.option("--status", "statuses", multiple=True, show_default=True,
+                     default=LabelStatus.values(LabelStatus.EXPORTABLE - {LabelStatus.ABSENT}),
                      type=click.Choice(["accepted", "corrected", "proposed"]),
-                     help="Label statuses to export (repeatable); absent tools are always kept as negatives."),
+                     help="Label statuses to export (repeatable; corrected: not yet accepted); "
+                          "absent tools are always kept as negatives."),
         click.option("--include-proposed", is_flag=True, help="Add proposed pseudo-labels (tagged with source and score)."),
         click.option("--video", "videos", multiple=True, metavar="NAME[,NAME...]", help="Only these videos (repeatable)."),
         click.option("--split-all", type=click.Choice(["train", "val", "test"]), default=None,

@@ -113,10 +113,11 @@ def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Pat
         click.echo(json.dumps(report, indent=2))
     else:
         t = report["totals"]
-        click.echo(f"{t['videos']} videos, {t['labels']} labels: {t['to_do']} to do, {t['corrected']} corrected, "
-                   f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent ({t['done_pct']}% done)")
-        _echo_table(report["videos"], ["video", "stratum", "split", "assigned", "frames", "to_do", "corrected",
-                                       "accepted", "rejected", "absent", "done_pct"])
+        click.echo(f"{t['videos']} videos, {t['frames_done']} / {t['frames']} frames done, {t['labels']} labels: "
+                   f"{t['to_do']} to do ({t['corrected']} corrected, not yet accepted), {t['accepted']} accepted, "
+                   f"{t['rejected']} rejected, {t['absent']} absent ({t['done_pct']}% done)")
+        _echo_table(report["videos"], ["video", "stratum", "split", "assigned", "frames", "frames_done", "to_do",
+                                       "corrected", "accepted", "rejected", "absent", "done_pct"])
         click.echo("")
         _echo_table(report["residents"], ["resident", "videos", "assigned_labels", "to_do", "corrected", "accepted",
                                           "rejected", "absent", "active_hours", "frames_per_hour"])

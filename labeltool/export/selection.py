@@ -1,15 +1,20 @@
 """Which labels an export holds: lane 0, curated statuses, whole videos per split.
 
-Rules (every format shares them):
+Rules (every format shares them), in the project's vocabulary (:mod:`labeltool.record`):
 
 - only lane 0 (the curated label) is read; rejected labels are never exported;
+- by default an export takes exactly the *done* frames the queue and the dashboard count
+  (``LabelStatus.DONE``), with their ``LabelStatus.EXPORTABLE`` labels: ``accepted`` tools
+  become instances, ``absent`` tools make the frame a known negative for them. A done frame
+  with a ``rejected`` tool is left out and counted (the tool is there without a usable mask);
 - a label is *included* when its status is in :attr:`ExportFilters.statuses` (default
-  ``accepted``; ``--include-proposed`` adds ``proposed`` pseudo-labels). ``absent`` is always
-  a decision: the tool is not in the frame, so the frame is a known negative for it; an
-  included label with an empty mask counts the same way;
+  ``accepted``; ``--status corrected`` adds corrections nobody has accepted yet,
+  ``--include-proposed`` adds ``proposed`` pseudo-labels). ``absent`` is always a decision;
+  an included label with an empty mask counts the same way;
 - a frame is exported when **both** tools are decided (included or absent), because a tool
   missing from a training image teaches the model that it is background. ``allow_partial``
-  also exports frames where only one tool is decided, if that tool has an instance;
+  also exports frames where only one tool is decided (a rejected tool counts as undecided),
+  if that tool has an instance;
 - the split is the video's (``Video.split``, set by ``labeltool sample``), so every frame of a
   video lands on one side; ``split_all`` puts every selected video in one split.
 """
@@ -28,7 +33,9 @@ from labeltool.store.db import StoreError
 from labeltool.store.labels import record_from_row
 from labeltool.store.models import SPLITS, Frame, Label, Revision, User, Video
 
-EXPORTABLE_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.CORRECTED, LabelStatus.PROPOSED)
+EXPORTABLE_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.CORRECTED, LabelStatus.PROPOSED)  # --status choices
+# The default: the exportable done labels (absent tools are always kept as negatives).
+DEFAULT_STATUSES = tuple(sorted(LabelStatus.EXPORTABLE - {LabelStatus.ABSENT}))  # (accepted,)
 CLASS_NAMES = {"left": "left_tool", "right": "right_tool"}
 SINGLE_CLASS_NAME = "tool"
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
@@ -45,7 +52,7 @@ class ExportError(StoreError):
 class ExportFilters:
     """What to export. ``statuses`` hold :class:`LabelStatus` values other than absent/rejected."""
 
-    statuses: tuple[LabelStatus, ...] = (LabelStatus.ACCEPTED,)
+    statuses: tuple[LabelStatus, ...] = DEFAULT_STATUSES
     include_proposed: bool = False
     videos: tuple[str, ...] = ()
     split_all: str | None = None
@@ -160,22 +167,35 @@ def select_for_export(session: Session, filters: ExportFilters) -> ExportSelecti
             .where(*in_videos).group_by(Label.status)
         ).all()
     )
-    decided_statuses = [s.value for s in (*filters.statuses, LabelStatus.ABSENT)]
+    decided_statuses = LabelStatus.values({*filters.statuses, LabelStatus.ABSENT})
     names = {u.id: u.name for u in session.scalars(select(User))}
-    rows = session.execute(  # only decided labels are read: the rest never reach an export
+    rows = session.execute(  # only decided (and rejected) labels are read: the rest never reach an export
         select(Label, Frame)
         .join(Frame, Frame.id == Label.frame_id)
-        .where(*in_videos, Label.status.in_(decided_statuses))
+        .where(*in_videos, Label.status.in_([*decided_statuses, LabelStatus.REJECTED.value]))
         .order_by(Frame.video_id, Frame.index, Label.tool)
     ).all()
     per_frame: dict[int, tuple[Frame, dict[str, LabelRecord]]] = {}
+    rejected: dict[int, set[str]] = {}
     for row, frame in rows:
         record = record_from_row(row, author=names.get(row.author_id), frame=frame)
-        per_frame.setdefault(frame.id, (frame, {}))[1][record.tool] = record
+        per_frame.setdefault(frame.id, (frame, {}))
+        if record.status is LabelStatus.REJECTED:
+            rejected.setdefault(frame.id, set()).add(record.tool)
+        else:
+            per_frame[frame.id][1][record.tool] = record
 
     skipped: Counter = Counter()
     chosen: list[tuple[Frame, dict[str, LabelRecord]]] = []
     for frame, decided in per_frame.values():
+        if frame.id in rejected and not filters.allow_partial:
+            if len(decided) + len(rejected[frame.id]) == len(TOOLS):  # done, but a tool has no usable label
+                skipped["frames with a rejected tool"] += 1
+            elif decided:
+                skipped["frames with an undecided tool"] += 1
+            continue
+        if not decided:  # only rejected tools (allow_partial): nothing to export
+            continue
         if len(decided) < len(TOOLS):
             if not filters.allow_partial:
                 skipped["frames with an undecided tool"] += 1

@@ -1,7 +1,8 @@
 """Dashboard charts as matplotlib figures (Agg, no display), and PNG rendering.
 
-- :func:`progress_figure`: one stacked horizontal bar per video (accepted, corrected,
-  rejected, absent, to do) as a share of its expected labels;
+- :func:`progress_figure`: one stacked horizontal bar per video as a share of its expected
+  labels: the done ones (accepted, rejected, absent), then the work in progress (corrected,
+  still to do), then the labels nobody has touched;
 - :func:`correction_figure`: histograms of correction size (``1 - IoU``) and tip
   displacement (pixels) between the first proposal and the human label;
 - :func:`throughput_figure`: frames changed per hour, one line per resident.
@@ -14,8 +15,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-SEGMENTS = (("accepted", "#2e7d32"), ("corrected", "#1565c0"), ("rejected", "#c62828"),
-            ("absent", "#757575"), ("to_do", "#e0e0e0"))
+SEGMENTS = (("accepted", "#2e7d32"), ("rejected", "#c62828"), ("absent", "#757575"),
+            ("corrected", "#1565c0"), ("untouched", "#e0e0e0"))
+
+
+def _segment(row: dict, key: str) -> int:
+    """Labels of one bar segment; ``untouched`` = to do and not even corrected yet."""
+    return row["to_do"] - row["corrected"] if key == "untouched" else row[key]
 
 
 def _figure(size_wh: tuple[float, float]):  # noqa: ANN202 - matplotlib Figure
@@ -31,8 +37,9 @@ def progress_figure(video_rows: Sequence[dict]):  # noqa: ANN201
     names = [r["video"] for r in rows]
     left = [0.0] * len(rows)
     for key, colour in SEGMENTS:
-        share = [100.0 * r[key] / r["labels"] if r["labels"] else 0.0 for r in rows]
-        ax.barh(names, share, left=left, color=colour, label=key.replace("_", " "))
+        share = [100.0 * _segment(r, key) / r["labels"] if r["labels"] else 0.0 for r in rows]
+        label = "corrected (in progress)" if key == "corrected" else key
+        ax.barh(names, share, left=left, color=colour, label=label)
         left = [a + b for a, b in zip(left, share)]
     for i, r in enumerate(rows):
         ax.text(101, i, f"{r['done_pct']:g}%", va="center", fontsize=8)

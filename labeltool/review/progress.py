@@ -1,14 +1,17 @@
 """Progress per video and per resident, and throughput from the revision history (pure).
 
-Units: a *label* is one tool in one frame (two per frame); progress counts labels.
+Units: a *label* is one tool in one frame (two per frame); progress counts labels and frames.
+"Done" is the project's one meaning (:mod:`labeltool.record`): a label is done when its
+status is in ``LabelStatus.DONE`` (accepted, rejected, absent); a frame when both its labels
+are. ``corrected`` labels are counted, but as work in progress: they are still to do.
 
 - A video's **work set** is the frames chosen for it (``FrameSelection``; every frame for an
-  assigned video without a selection), plus any frame someone already labelled by hand.
-  Its expected labels are ``2 × frames``; ``to_do`` is the expected labels whose current
-  label (in the lane) is not a human decision; ``corrected / accepted / rejected / absent``
-  count current labels by status.
+  assigned video without a selection), plus any frame someone already labelled by hand
+  (``LabelStatus.HUMAN``). Its expected labels are ``2 × frames``; ``to_do`` is the expected
+  labels whose current label (in the lane) is not done, ``frames_done`` the frames whose two
+  labels are; ``corrected / accepted / rejected / absent`` count current labels by status.
 - A resident's **assigned labels** are the expected labels of the videos assigned to them
-  in their lane, and ``to_do`` those not decided yet (by anyone, in that lane). Their status
+  in their lane, and ``to_do`` those not done yet (by anyone, in that lane). Their status
   counts are the current labels they were last to save, in any lane.
 - **Throughput** counts, per user and clock hour (UTC), the distinct frames they changed by
   hand (every revision except ``propose``). ``frames_per_hour`` is the mean over the hours in
@@ -21,8 +24,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 
-STATUS_COLUMNS = ("corrected", "accepted", "rejected", "absent")
-HUMAN = frozenset(STATUS_COLUMNS)
+from labeltool.record import TOOLS, LabelStatus
+
+STATUS_COLUMNS = tuple(s.value for s in LabelStatus if s.is_human)  # corrected, accepted, rejected, absent
+DONE = LabelStatus.DONE
+HUMAN = LabelStatus.HUMAN
 
 
 @dataclass(frozen=True)
@@ -74,22 +80,27 @@ def _lane_status(labels: Iterable[LabelFact], lane: int) -> dict[tuple[int, str]
 
 
 def video_progress(work: Mapping[str, set[int]], labels: Sequence[LabelFact], *, lane: int = 0) -> list[dict]:
-    """One row per video with work: frames, labels, to do, counts per status, percent done."""
+    """One row per video with work: frames, labels, to do, counts per status, done frames, percent done."""
     current = _lane_status(labels, lane)
     rows = []
     for video in sorted(work):
         frames = work[video]
         counts = dict.fromkeys(STATUS_COLUMNS, 0)
+        done = frames_done = 0
         for f in frames:
-            for tool in ("left", "right"):
+            frame_is_done = True
+            for tool in TOOLS:
                 lab = current.get((f, tool))
                 if lab is not None and lab.status in HUMAN:
                     counts[lab.status] += 1
-        expected = 2 * len(frames)
-        done = sum(counts.values())
+                label_done = lab is not None and lab.status in DONE
+                done += label_done
+                frame_is_done &= label_done
+            frames_done += frame_is_done
+        expected = len(TOOLS) * len(frames)
         rows.append({
             "video": video, "frames": len(frames), "labels": expected, "to_do": expected - done,
-            **counts, "done_pct": _pct(done, expected),
+            **counts, "frames_done": frames_done, "done_pct": _pct(done, expected),
         })
     return rows
 
@@ -148,10 +159,10 @@ def resident_progress(
         for a in mine:
             frames = work.get(a.video, set())
             current = by_lane.get(a.lane, {})
-            assigned += 2 * len(frames)
+            assigned += len(TOOLS) * len(frames)
             to_do += sum(
-                1 for f in frames for t in ("left", "right")
-                if not ((lab := current.get((f, t))) and lab.status in HUMAN)
+                1 for f in frames for t in TOOLS
+                if not ((lab := current.get((f, t))) and lab.status in DONE)
             )
         counts = authored.get(user, dict.fromkeys(STATUS_COLUMNS, 0))
         rate = (rates or {}).get(user, {})

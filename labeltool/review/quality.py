@@ -1,14 +1,14 @@
 """Label quality: how far people moved the zero-shot labels, and how far two people agree (pure).
 
-**Corrections.** For every curated (lane 0) label whose status is ``corrected``,
-``accepted`` or ``absent``, compare the *first proposal* (the ``after`` of the label's first
+**Corrections.** For every curated (lane 0) label whose mask is a person's
+(``LabelStatus.HUMAN_MASK``: ``corrected``, ``accepted`` or ``absent``), compare the *first proposal* (the ``after`` of the label's first
 ``propose`` revision, else the earliest stored proposal for that frame and tool) with the
 current human label: mask IoU (two empty masks agree: 1.0) and tip displacement in pixels
 (only when both have a tip). ``rejected`` labels are left out: their mask is not a human one.
 ``correction = 1 - IoU``; a label is *unchanged* when IoU is 1 and the tip did not move.
 
 **Agreement.** For every frame and tool where lane 0 and lane 1 hold a human label
-(``corrected``, ``accepted`` or ``absent``) by two different people: mask IoU and tip
+(``LabelStatus.HUMAN_MASK``) by two different people: mask IoU and tip
 distance in pixels.
 
 Summaries (:func:`summarise`) group rows by any key and report ``n``, mean and median IoU,
@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from labeltool.masks import RLE, rle_iou
+from labeltool.record import LabelStatus
 
-COMPARED = frozenset({"corrected", "accepted", "absent"})
+COMPARED = LabelStatus.HUMAN_MASK  # labels whose mask and tip a person made or confirmed
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from labeltool.review.progress import (
 from labeltool.review.quality import (
     COMPARED, AgreementFact, CorrectionFact, agreements_to_rows, corrections_to_rows, summarise,
 )
+from labeltool.record import LabelStatus
 from labeltool.store import Store
 from labeltool.store.models import (
     Assignment, Frame, FrameSelection, Label, Proposal, Revision, Run, SamplingDecision, User, Video,
@@ -113,7 +114,7 @@ def load_facts(session: Session) -> dict[str, Any]:
     strata = _strata(session)
     stratum_of = {videos[v].name: s for v, (s, _b) in strata.items()}
     human_rows = list(session.scalars(  # a fixed order: PostgreSQL returns updated rows in no set order
-        select(Label).where(Label.status.in_(sorted(COMPARED))).order_by(Label.frame_id, Label.tool, Label.lane)))
+        select(Label).where(Label.status.in_(LabelStatus.values(COMPARED))).order_by(Label.frame_id, Label.tool, Label.lane)))
     curated = [r for r in human_rows if r.lane == 0]
     first = _first_proposals(session, curated)
     proposers = dict(session.execute(select(Run.id, Run.proposer).order_by(Run.id)).all())
@@ -154,7 +155,7 @@ def load_facts(session: Session) -> dict[str, Any]:
 
 def _totals(rows: Iterable[dict]) -> dict[str, Any]:
     rows = list(rows)
-    keys = ("frames", "labels", "to_do", *STATUS_COLUMNS)
+    keys = ("frames", "labels", "to_do", *STATUS_COLUMNS, "frames_done")
     out = {k: sum(r[k] for r in rows) for k in keys}
     done = out["labels"] - out["to_do"]
     out["videos"] = len(rows)

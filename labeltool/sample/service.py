@@ -17,7 +17,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from labeltool.record import HUMAN_STATUSES
+from labeltool.record import LabelStatus
 from labeltool.sample.allocate import Candidate, pick_videos, split_videos
 from labeltool.sample.frames import FramePick, pick_frames
 from labeltool.sample.strata import (
@@ -125,7 +125,7 @@ def human_label_counts(session: Session) -> dict[int, int]:
     rows = session.execute(
         select(Frame.video_id, func.count())
         .join(Label, Label.frame_id == Frame.id)
-        .where(Label.status.in_(sorted(s.value for s in HUMAN_STATUSES)))
+        .where(Label.status.in_(LabelStatus.values(LabelStatus.HUMAN)))
         .group_by(Frame.video_id)
     ).all()
     return {int(v): int(c) for v, c in rows}

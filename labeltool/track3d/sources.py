@@ -1,7 +1,8 @@
 """Label sources: where the predicted 2D tips come from (``--labels``).
 
-- ``accepted``: the curated lane-0 labels a person accepted or corrected; a label marked
-  ``absent`` says the tool is not in the frame (predicted occluded);
+- ``accepted``: the curated lane-0 labels whose tip and mask are a person's
+  (``LabelStatus.HUMAN_MASK``: accepted, corrected, absent); a label marked ``absent``
+  says the tool is not in the frame (predicted occluded);
 - ``run:ID``: the proposals of one proposer run (its ``Proposal`` rows);
 - ``gt``: the synthetic ground-truth tips (needs ``--gt-dir``), for upper-bound checks.
 
@@ -104,7 +105,7 @@ def load_tips(store: Store, source: LabelSource, video: VideoData, gt=None) -> T
                       mask=lambda src=src, k=k: _gt_mask(truth, src, k, video.size_wh))
         return tips
     if source.kind == "accepted":
-        statuses = [LabelStatus.ACCEPTED.value, LabelStatus.CORRECTED.value, LabelStatus.ABSENT.value]
+        statuses = LabelStatus.values(LabelStatus.HUMAN_MASK)
         rows = store.read(lambda s: s.execute(
             select(Label.frame_id, Label.tool, Label.status, Label.visible, Label.tip_x, Label.tip_y,
                    Label.rle_counts, Label.height, Label.width)

@@ -24,8 +24,8 @@ CSV_MAX_AGE_S = 3600.0
 
 # table shown -> (report table, columns shown)
 SHOWN: dict[str, tuple[str, list[str]]] = {
-    "videos": ("videos", ["video", "stratum", "split", "assigned", "frames", "labels", "to_do", "corrected",
-                          "accepted", "rejected", "absent", "done_pct"]),
+    "videos": ("videos", ["video", "stratum", "split", "assigned", "frames", "frames_done", "labels", "to_do",
+                          "corrected", "accepted", "rejected", "absent", "done_pct"]),
     "residents": ("residents", ["resident", "videos", "assigned_labels", "to_do", "corrected", "accepted",
                                 "rejected", "absent", "active_hours", "frames_per_hour"]),
     "throughput": ("throughput", ["user", "hour", "frames", "edits"]),
@@ -41,8 +41,9 @@ SHOWN: dict[str, tuple[str, list[str]]] = {
 def totals_markdown(report: dict[str, Any]) -> str:
     t = report["totals"]
     lines = [
-        f"**{t['done_pct']}% done** — {t['videos']} videos, {t['labels']} labels: {t['to_do']} to do, "
-        f"{t['corrected']} corrected, {t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
+        f"**{t['done_pct']}% done** — {t['videos']} videos, {t['frames_done']} / {t['frames']} frames done, "
+        f"{t['labels']} labels: {t['to_do']} to do ({t['corrected']} corrected, not yet accepted), "
+        f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
     ]
     q = report["quality"]["overall"]
     if q:

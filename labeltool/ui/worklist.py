@@ -6,7 +6,8 @@
   then by name.
 - Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
   group the hardest first (low proposer score, low ``iou_prev``, large ``tip_jump_px``),
-  ties by frame index. A frame is *done* when both tools are accepted, rejected or absent.
+  ties by frame index. A frame is *done* when every tool's label is done
+  (:func:`labeltool.record.frame_done`, ``LabelStatus.DONE``: accepted, rejected or absent).
 """
 
 from __future__ import annotations
@@ -17,12 +18,11 @@ from typing import Any
 from sqlalchemy import and_, func, select
 from sqlalchemy.orm import Session
 
-from labeltool.record import TOOLS, LabelStatus
+from labeltool.record import TOOLS, LabelStatus, frame_done
 from labeltool.store import StoreError
 from labeltool.store.models import Assignment, Frame, FrameSelection, Label, Proposal, SamplingDecision, Video
 from labeltool.ui.auth import SessionUser
 
-DONE_STATUSES = frozenset({LabelStatus.ACCEPTED.value, LabelStatus.REJECTED.value, LabelStatus.ABSENT.value})
 TIP_JUMP_SCALE_PX = 40.0  # a tip jump this large counts as maximally hard
 
 
@@ -55,7 +55,7 @@ class FrameItem:
 
     @property
     def done(self) -> bool:
-        return all(self.status.get(t) in DONE_STATUSES for t in TOOLS)
+        return frame_done(self.status)
 
 
 def label_hardness(score: float | None, flags: dict[str, Any] | None) -> float:
@@ -107,11 +107,11 @@ def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
 
 
 def done_count(session: Session, video_id: int, lane: int) -> int:
-    """Frames of a video whose tools are all accepted, rejected or absent (one query)."""
+    """Done frames of a video: every tool's label is in ``LabelStatus.DONE`` (one query)."""
     per_frame = (
         select(Label.frame_id)
         .join(Frame, Frame.id == Label.frame_id)
-        .where(Frame.video_id == video_id, Label.lane == lane, Label.status.in_(DONE_STATUSES))
+        .where(Frame.video_id == video_id, Label.lane == lane, Label.status.in_(LabelStatus.values(LabelStatus.DONE)))
         .group_by(Label.frame_id)
         .having(func.count() >= len(TOOLS))
         .subquery()

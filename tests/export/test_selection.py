@@ -96,7 +96,7 @@ def test_frames_with_an_undecided_tool_are_skipped_unless_partial_is_allowed(ing
     assert result.manifest["counts"]["per_split"]["train"]["per_class"] == {"left_tool": 3}
 
 
-def test_rejected_labels_make_a_frame_undecided(labelled_store, out_root):
+def test_a_frame_with_a_rejected_tool_is_done_but_not_exported(labelled_store, out_root):
     def reject(session):
         frame = _frames(session, VIDEO)[0]
         current = get_label(session, frame.id, "right")
@@ -106,7 +106,7 @@ def test_rejected_labels_make_a_frame_undecided(labelled_store, out_root):
     labelled_store.write(reject)
     result = export_dataset(labelled_store, out_root / "r", fmt="yolo", options=QUIET)
     assert result.manifest["counts"]["images"] == 89
-    assert result.manifest["counts"]["skipped"] == {"frames with an undecided tool": 1}
+    assert result.manifest["counts"]["skipped"] == {"frames with a rejected tool": 1}
     assert result.manifest["counts"]["labels_not_exported"] == {"accepted": 1, "rejected": 1}
     assert not (result.out / "labels" / "train" / f"{VIDEO}_000000.txt").exists()
 

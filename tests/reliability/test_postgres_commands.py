@@ -177,7 +177,9 @@ def test_every_command_runs_and_writes_real_results(pipelines, engine):
 
     prog = p.json["progress"]
     assert prog["totals"]["videos"] == N_VIDEOS and prog["totals"]["labels"] == 2 * N_VIDEOS * SELECTED
-    assert prog["totals"]["to_do"] == N_VIDEOS * len(range(3, SELECTED, 4))  # the right tool of "shrink" frames
+    # not done: both tools of "shrink" frames (a correction nobody accepted, and the untouched right tool) and
+    # the corrected right tip of k%4 == 1 frames
+    assert prog["totals"]["to_do"] == N_VIDEOS * (2 * len(range(3, SELECTED, 4)) + len(range(1, SELECTED, 4)))
     by_resident = {r["resident"]: r for r in prog["residents"]}
     assert by_resident["ana"]["corrected"] > 0 and by_resident["bea"]["accepted"] == 2 * N_VIDEOS * SELECTED
     assert prog["quality"]["overall"][0]["n"] > 0 and prog["agreement"]["overall"][0]["n"] > 0

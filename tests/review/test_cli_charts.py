@@ -18,10 +18,10 @@ def test_progress_json_equals_the_report_and_csv_exports(review_store, tmp_path)
     expected = build_report(review_store)
     out.pop("generated_at"), expected.pop("generated_at")
     assert out == expected
-    assert out["totals"]["done_pct"] == 31.25 and out["agreement"]["overall"][0]["mean_iou"] == 0.875
+    assert out["totals"]["done_pct"] == 25.0 and out["agreement"]["overall"][0]["mean_iou"] == 0.875
     with open(tmp_path / "csv" / "residents.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["resident"], r["to_do"], r["frames_per_hour"]) for r in rows] == [("ana", "12", "1.5"), ("ben", "13", "1.0")]
+    assert [(r["resident"], r["to_do"], r["frames_per_hour"]) for r in rows] == [("ana", "13", "1.5"), ("ben", "14", "1.0")]
     with open(tmp_path / "csv" / "quality_by_proposer.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["proposer"], r["n"], r["mean_tip_px"]) for r in rows] == [("classical", "3", "1.5"), ("florence-sam2", "1", "5.0")]
@@ -32,7 +32,8 @@ def test_progress_text_and_charts(review_store, tmp_path):
     r = CliRunner().invoke(cli, ["--db", review_store.url, "progress", "--charts", str(tmp_path / "png")],
                            catch_exceptions=False)
     assert r.exit_code == 0, r.output
-    assert "2 videos, 16 labels: 11 to do, 1 corrected, 2 accepted, 1 rejected, 1 absent (31.25% done)" in r.stdout
+    assert ("2 videos, 1 / 8 frames done, 16 labels: 12 to do (1 corrected, not yet accepted), 2 accepted, "
+            "1 rejected, 1 absent (25.0% done)") in r.stdout
     assert "proposer florence-sam2  1  0.7143" in r.stdout
     for name in ("progress", "corrections", "throughput"):
         data = (tmp_path / "png" / f"{name}.png").read_bytes()

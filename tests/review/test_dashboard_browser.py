@@ -92,20 +92,22 @@ def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
     page = page_for("lea")
     page.get_by_role("tab", name="Dashboard").click()
     page.wait_for_function(
-        "() => /31.25% done/.test(document.querySelector('#dashboard-totals')?.innerText || '')", timeout=60_000
+        "() => /25.0% done/.test(document.querySelector('#dashboard-totals')?.innerText || '')", timeout=60_000
     )
     totals = page.inner_text("#dashboard-totals")
-    assert "2 videos, 16 labels: 11 to do, 1 corrected, 2 accepted, 1 rejected, 1 absent" in totals
+    assert ("2 videos, 1 / 8 frames done, 16 labels: 12 to do (1 corrected, not yet accepted), 2 accepted, "
+            "1 rejected, 1 absent") in totals
     assert "mean IoU 0.5786, median IoU 0.6571, mean tip displacement 2.667 px, unchanged 25.0%" in totals
     assert "(lane 0 vs lane 1, 2 labels): mean IoU 0.875, mean tip distance 0.5 px" in totals
-    # video: stratum, split, assigned, frames, labels, to_do, corrected, accepted, rejected, absent, done_pct
+    # video: stratum, split, assigned, frames, frames_done, labels, to_do, corrected, accepted, rejected, absent,
+    # done_pct
     videos = cells(page, "dashboard-videos")
     b = row_for(videos, "Suturing_B001")
-    assert b[1] == "N/B/easy" and b[3] == "ana" and b[4:] == ["4", "8", "4", "1", "1", "1", "1", "50"]
-    assert row_for(videos, "Suturing_D001")[6:] == ["7", "0", "1", "0", "0", "12.5"]
+    assert b[1] == "N/B/easy" and b[3] == "ana" and b[4:] == ["4", "1", "8", "5", "1", "1", "1", "1", "37.5"]
+    assert row_for(videos, "Suturing_D001")[7:] == ["7", "0", "1", "0", "0", "12.5"]
     residents = cells(page, "dashboard-residents")
-    assert row_for(residents, "ana")[1:] == ["2", "16", "12", "1", "1", "1", "1", "2", "1.5"]
-    assert row_for(residents, "ben")[3] == "13"
+    assert row_for(residents, "ana")[1:] == ["2", "16", "13", "1", "1", "1", "1", "2", "1.5"]
+    assert row_for(residents, "ben")[3] == "14"
     page.wait_for_function(  # the chart image arrives after the tables
         "() => (document.querySelector('#dashboard-progress-chart img')?.naturalWidth || 0) > 0", timeout=60_000
     )
@@ -116,7 +118,7 @@ def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
         page.click("#dashboard-videos-csv")
     csv_path = tmp_path / "videos.csv"
     info.value.save_as(csv_path)
-    assert csv_path.read_text().splitlines()[1].startswith("Suturing_B001,4,8,4,1,1,1,1,50.0,N/B/easy")
+    assert csv_path.read_text().splitlines()[1].startswith("Suturing_B001,4,8,5,1,1,1,1,1,37.5,N/B/easy")
 
     page.get_by_role("tab", name="Corrections").click()
     page.wait_for_selector("#dashboard-quality_by_proposer [role=gridcell]")

@@ -24,24 +24,26 @@ def test_progress_per_video(report):
     by_video = {r["video"]: r for r in report["videos"]}
     assert set(by_video) == {"Suturing_B001", "Suturing_D001"}  # C001: not sampled, assigned or labelled
     b, d = by_video["Suturing_B001"], by_video["Suturing_D001"]
-    # B001: 4 frames -> 8 labels; ana accepted 1, corrected 1, marked 1 absent, rejected 1
-    assert (b["frames"], b["labels"], b["to_do"], b["accepted"], b["corrected"], b["absent"], b["rejected"]) == (4, 8, 4, 1, 1, 1, 1)
-    assert b["done_pct"] == 50.0 and b["assigned"] == "ana" and b["stratum"] == "N/B/easy"
+    # B001: 4 frames -> 8 labels; ana accepted 1, corrected 1, marked 1 absent, rejected 1: the correction
+    # nobody accepted yet is still to do, and frame 1 (absent + rejected) is the one frame done
+    assert (b["frames"], b["labels"], b["to_do"], b["accepted"], b["corrected"], b["absent"], b["rejected"]) == (4, 8, 5, 1, 1, 1, 1)
+    assert b["done_pct"] == 37.5 and b["frames_done"] == 1 and b["assigned"] == "ana" and b["stratum"] == "N/B/easy"
     # D001: ben corrected then accepted one label: it counts once, as accepted
     assert (d["labels"], d["to_do"], d["accepted"], d["corrected"]) == (8, 7, 1, 0)
-    assert d["done_pct"] == 12.5 and d["stratum"] == "E/D/hard"
+    assert d["done_pct"] == 12.5 and d["frames_done"] == 0 and d["stratum"] == "E/D/hard"
     assert {b["split"], d["split"]} == {"train", "val"}
-    assert report["totals"] == {"frames": 8, "labels": 16, "to_do": 11, "corrected": 1, "accepted": 2,
-                                "rejected": 1, "absent": 1, "videos": 2, "done_pct": 31.25}
+    assert report["totals"] == {"frames": 8, "labels": 16, "to_do": 12, "corrected": 1, "accepted": 2,
+                                "rejected": 1, "absent": 1, "frames_done": 1, "videos": 2, "done_pct": 25.0}
 
 
 def test_progress_per_resident_and_throughput(report):
     ana, ben = report["residents"]
-    # ana: B001 lane 0 (4 of 8 left) + D001 lane 1 (8 of 8 left)
-    assert ana == {"resident": "ana", "videos": 2, "assigned_labels": 16, "to_do": 12, "corrected": 1,
+    # ana: B001 lane 0 (5 of 8 left: her correction is not accepted yet) + D001 lane 1 (8 of 8 left)
+    assert ana == {"resident": "ana", "videos": 2, "assigned_labels": 16, "to_do": 13, "corrected": 1,
                    "accepted": 1, "rejected": 1, "absent": 1, "active_hours": 2, "frames_per_hour": 1.5}
-    # ben: D001 lane 0 (7 left) + B001 lane 1 (6 left); accepted D001 f0 left and B001 f0 left (lane 1)
-    assert ben == {"resident": "ben", "videos": 2, "assigned_labels": 16, "to_do": 13, "corrected": 1,
+    # ben: D001 lane 0 (7 left) + B001 lane 1 (7 left: his correction is not accepted yet); accepted D001 f0
+    # left and B001 f0 left (lane 1)
+    assert ben == {"resident": "ben", "videos": 2, "assigned_labels": 16, "to_do": 14, "corrected": 1,
                    "accepted": 2, "rejected": 0, "absent": 0, "active_hours": 2, "frames_per_hour": 1.0}
     assert report["throughput"] == [
         {"user": "ana", "hour": "2025-03-04 10:00", "frames": 2, "edits": 3},  # frames 0 and 1 of B001
