@@ -100,12 +100,13 @@ def _direct(store) -> dict[str, list[float]]:
     import gradio as gr
     from starlette.requests import Request
 
-    from labeltool.ui import auth
+    from labeltool.curate import login as auth
+    from labeltool.ui.auth import SESSION_COOKIE
     from labeltool.ui.handlers import UiHandlers
 
     h = UiHandlers(store)
     token, _ = auth.login(store, "resident1", PASSWORD)
-    req = gr.Request(request=Request({"type": "http", "headers": [(b"cookie", f"{auth.SESSION_COOKIE}={token}".encode())]}))
+    req = gr.Request(request=Request({"type": "http", "headers": [(b"cookie", f"{SESSION_COOKIE}={token}".encode())]}))
     screen = h.on_load("left", None, req)
     state = screen.view
     out: dict[str, list[float]] = {"next": [], "save": []}

@@ -89,10 +89,12 @@ def test_queue_progress_dashboard_and_export_agree_on_done(every_status: Store, 
 
     from labeltool.export import ExportOptions, export_dataset
     from labeltool.review.progress import STATUS_COLUMNS
-    from labeltool.ui.auth import SESSION_COOKIE, SessionUser, login
+    from labeltool.curate.login import login
+    from labeltool.curate.queue import frame_items, visible_videos
+    from labeltool.curate.users import SessionUser
     from labeltool.ui.dashboard import SHOWN, dashboard_outputs
     from labeltool.ui.views import queue_rows
-    from labeltool.ui.worklist import frame_items, visible_videos
+    from labeltool.ui.auth import SESSION_COOKIE
 
     store = every_status
     done_frames = {i for i, st in STATUSES.items() if frame_done(dict(zip(TOOLS, st)))}

@@ -1,4 +1,4 @@
-"""Gradio event handlers: resolve the user, call :mod:`labeltool.ui.actions`, describe the screen.
+"""Gradio event handlers: resolve the user, call :mod:`labeltool.curate`, describe the screen.
 
 Each handler returns a :class:`Screen`; fields left ``None`` are not touched in the browser
 (``gr.skip()``), so a refused edit changes nothing on the page but the status line. The
@@ -14,18 +14,30 @@ from typing import Any
 
 from sqlalchemy.exc import DBAPIError
 
+from labeltool.curate import actions, history
+from labeltool.curate.frames import FrameCache, FrameView, load_view
+from labeltool.curate.queue import frame_items, next_unfinished, visible_videos
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.record import TOOLS
 from labeltool.store import Store, StoreError
 from labeltool.store.faults import storage_fault
 from labeltool.store.labels import EditConflict
-from labeltool.ui import actions, history, views
-from labeltool.ui.actions import FrameView
-from labeltool.ui.auth import SessionUser, require_user
+from labeltool.ui import views
+from labeltool.ui.auth import require_user
 from labeltool.ui.messages import SAVE_AGAIN, conflict_message, fault_message
 from labeltool.ui.render import LayerError, editor_layers_to_mask, image_signature
-from labeltool.ui.screen import EventOrder, Screen, UiConfig, cache_jpeg, cache_png, edit_target, editor_state_of
-from labeltool.ui.screen import light_view, need_view, state_view
-from labeltool.ui.worklist import frame_items, next_unfinished, visible_videos
+from labeltool.ui.screen import (
+    EventOrder,
+    Screen,
+    UiConfig,
+    cache_jpeg,
+    cache_png,
+    edit_target,
+    editor_state_of,
+    light_view,
+    need_view,
+    state_view,
+)
 
 MAX_EDITOR_ENTRIES = 8
 POINT_MODES = {"Set tip": None, "Add + point": 1, "Add − point": 0}
@@ -39,13 +51,13 @@ class UiHandlers:
         self.config = config or UiConfig()
         self._sam2: Any = None
         self._sam2_lock = threading.Lock()
-        self.frames = actions.FrameCache(store)
+        self.frames = FrameCache(store)
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
         self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
 
     def view(self, user: SessionUser, video_id: int, index: int, *, prefetch: bool = True) -> FrameView:
         """Load a frame view through the decoded-frame cache; decode the neighbours meanwhile."""
-        view = actions.load_view(self.store, user, int(video_id), int(index), frames=self.frames)
+        view = load_view(self.store, user, int(video_id), int(index), frames=self.frames)
         if prefetch:
             near = [i for i in (view.frame_index + 1, view.frame_index + 2, view.frame_index - 1) if 0 <= i < view.frame_count]
             self.frames.prefetch(view.video_id, near)
@@ -172,8 +184,6 @@ class UiHandlers:
 
     def items(self, user: SessionUser, video_id: int) -> list:
         """The video's frame items in the lane this user edits (access checked)."""
-        from labeltool.ui.worklist import lane_for
-
         return self.store.read(lambda s: frame_items(s, video_id, lane_for(s, user, video_id)))
 
     def on_tool(self, state: dict | None, tool: str, points: list, editor_state: dict | None, request: Any) -> Screen:
@@ -341,7 +351,7 @@ class UiHandlers:
             self.store, u, st["video_id"], st["frame_index"], st["versions"]))
 
     def on_propagate(self, state: dict | None, tool: str, editor_state: dict | None, n_frames: Any, request: Any) -> Screen:
-        from labeltool.ui.propagation import propagate
+        from labeltool.curate.propagation import propagate
 
         def _run(u: SessionUser, st: dict) -> actions.EditResult:
             seg = self.segmenter()

@@ -9,8 +9,8 @@ from collections import OrderedDict
 from dataclasses import dataclass, fields
 from typing import Any
 
+from labeltool.curate.frames import FrameView
 from labeltool.store import StoreError
-from labeltool.ui.actions import FrameView
 from labeltool.ui.render import encode_jpeg, encode_png
 
 

@@ -24,9 +24,10 @@ from urllib.parse import quote, urlsplit
 from fastapi import Form, Request
 from sqlalchemy.exc import DBAPIError
 
+from labeltool.curate.login import SESSION_TTL, AuthError, login, logout, user_for_token
 from labeltool.store import Store
 from labeltool.store.faults import storage_fault
-from labeltool.ui.auth import GATE_RECHECK_S, SESSION_COOKIE, SESSION_TTL, AuthError, login, logout, token_from_request, user_for_token
+from labeltool.ui.auth import GATE_RECHECK_S, SESSION_COOKIE, token_from_request
 from labeltool.ui.handlers import UiConfig
 
 PUBLIC_PATHS = frozenset({"/login", "/logout", "/favicon.ico"})

@@ -7,11 +7,11 @@ from typing import Any
 
 import numpy as np
 
+from labeltool.curate.frames import FrameView
+from labeltool.curate.queue import FrameItem, VideoItem, queue_order
+from labeltool.curate.users import SessionUser
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
-from labeltool.ui.actions import FrameView
-from labeltool.ui.auth import SessionUser
 from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
-from labeltool.ui.worklist import FrameItem, VideoItem, queue_order
 
 QUEUE_ROWS = 12
 QUEUE_HEADERS = ["frame", "L", "R", "priority"]

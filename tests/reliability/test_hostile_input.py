@@ -39,11 +39,12 @@ from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, apply_proposal, save_label
 from labeltool.store.models import Run, User
 from labeltool.store.users import add_user
+from labeltool.curate import actions
+from labeltool.curate import login as auth
+from labeltool.curate.actions import ActionError
+from labeltool.curate.users import AccessDenied, SessionUser
 from labeltool.store.videos import get_frame, list_videos
-from labeltool.ui import actions, auth
-from labeltool.ui.actions import ActionError
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.worklist import AccessDenied
+from labeltool.ui.auth import SESSION_COOKIE
 from tests.db import copy_db
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
 from tests.reliability.conftest import snapshot_changes, store_snapshot, tree_snapshot
@@ -318,7 +319,7 @@ def _login(name: str, password: str) -> Callable[[Env, Any], Any]:
 def _with_cookie(token: Callable[[Env], str]) -> Callable[[Env], Any]:
     def build(env: Env):
         client = env.client()
-        client.cookies.set(auth.SESSION_COOKIE, token(env))
+        client.cookies.set(SESSION_COOKIE, token(env))
         return client
 
     return build

@@ -68,8 +68,8 @@ def resident_edits(store: Store, resident: str, lane: int) -> int:
     from sqlalchemy import func, select
 
     from labeltool.store.models import Assignment, Frame, FrameSelection, Revision, User
-    from labeltool.ui import actions
-    from labeltool.ui.auth import SessionUser
+    from labeltool.curate import actions
+    from labeltool.curate.users import SessionUser
 
     def _work(s):
         user = s.scalar(select(User).where(User.name == resident))

@@ -4,7 +4,8 @@ import gradio as gr
 import pytest
 from starlette.requests import Request
 
-from labeltool.ui.auth import SESSION_COOKIE, login
+from labeltool.curate.login import login
+from labeltool.ui.auth import SESSION_COOKIE
 from labeltool.ui.dashboard import SHOWN, build_dashboard, dashboard_outputs, totals_markdown
 from tests.review.builders import PASSWORDS
 

@@ -123,7 +123,7 @@ def users(ui_store: Store) -> dict:
     from sqlalchemy import select
 
     from labeltool.store.models import User
-    from labeltool.ui.auth import SessionUser
+    from labeltool.curate.users import SessionUser
 
     rows = ui_store.read(lambda s: list(s.scalars(select(User))))
     return {u.name: SessionUser(id=u.id, name=u.name, role=u.role) for u in rows}

@@ -8,9 +8,9 @@ import pytest
 from labeltool.record import LabelStatus
 from labeltool.store.labels import EditConflict, get_label, revisions_for
 from labeltool.store.videos import get_frame
-from labeltool.ui import actions
-from labeltool.ui.actions import ActionError
-from labeltool.ui.worklist import AccessDenied
+from labeltool.curate import actions
+from labeltool.curate.actions import ActionError
+from labeltool.curate.users import AccessDenied
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
 

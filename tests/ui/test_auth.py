@@ -8,8 +8,9 @@ import pytest
 from sqlalchemy import select, update
 
 from labeltool.store.models import AuthSession, LoginAttempt
-from labeltool.ui import auth
-from labeltool.ui.auth import MAX_FAILURES, AuthError, LoginRefused
+from labeltool.curate import login as auth
+from labeltool.curate.login import MAX_FAILURES, AuthError, LoginRefused
+from labeltool.ui.auth import SESSION_COOKIE, require_user
 
 from tests.ui.conftest import PASSWORD
 
@@ -19,7 +20,7 @@ def gradio_request(token: str | None):
     import gradio as gr
     from starlette.requests import Request
 
-    headers = [(b"cookie", f"{auth.SESSION_COOKIE}={token}".encode())] if token else []
+    headers = [(b"cookie", f"{SESSION_COOKIE}={token}".encode())] if token else []
     return gr.Request(request=Request({"type": "http", "method": "POST", "path": "/", "headers": headers}))
 
 
@@ -67,13 +68,13 @@ def test_require_user_checks_session_and_role_on_the_server(ui_store):
     import gradio as gr
 
     token, _ = auth.login(ui_store, "rita", PASSWORD)
-    assert auth.require_user(gradio_request(token), ui_store).name == "rita"
+    assert require_user(gradio_request(token), ui_store).name == "rita"
     with pytest.raises(gr.Error, match="Log in again at /login"):
-        auth.require_user(gradio_request(None), ui_store)
+        require_user(gradio_request(None), ui_store)
     with pytest.raises(gr.Error, match="needs the lead role; you are logged in as rita"):
-        auth.require_user(gradio_request(token), ui_store, roles=("lead",))
+        require_user(gradio_request(token), ui_store, roles=("lead",))
     lead_token, _ = auth.login(ui_store, "leo", PASSWORD)
-    assert auth.require_user(gradio_request(lead_token), ui_store, roles=("lead",)).role == "lead"
+    assert require_user(gradio_request(lead_token), ui_store, roles=("lead",)).role == "lead"
 
 
 def test_login_form_sets_a_strict_httponly_cookie_and_refuses_open_redirects(ui_store):
@@ -87,7 +88,7 @@ def test_login_form_sets_a_strict_httponly_cookie_and_refuses_open_redirects(ui_
     resp = client.post("/login", data={"username": "rita", "password": PASSWORD, "next": "//evil.example/x"})
     assert resp.status_code == 303 and resp.headers["location"] == "/"
     cookie = resp.headers["set-cookie"]
-    assert cookie.startswith(f"{auth.SESSION_COOKIE}=") and "HttpOnly" in cookie and "SameSite=strict" in cookie
+    assert cookie.startswith(f"{SESSION_COOKIE}=") and "HttpOnly" in cookie and "SameSite=strict" in cookie
     assert client.get("/config").status_code == 200  # the cookie opens the app
     bad = client.post("/login", data={"username": "rita", "password": "nope", "next": "/"})
     assert bad.status_code == 401 and "wrong user name or password" in bad.text

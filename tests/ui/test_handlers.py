@@ -8,7 +8,7 @@ import pytest
 from labeltool.record import LabelStatus
 from labeltool.store.labels import get_label
 from labeltool.store.videos import get_frame
-from labeltool.ui import auth
+from labeltool.curate import login as auth
 from labeltool.ui.handlers import UiHandlers
 
 from tests.ui.conftest import PASSWORD

@@ -8,9 +8,9 @@ import pytest
 from labeltool.record import LabelStatus
 from labeltool.store.labels import EditConflict, get_label
 from labeltool.store.videos import get_frame
-from labeltool.ui import actions, history
-from labeltool.ui.actions import ActionError
-from labeltool.ui.propagation import propagate
+from labeltool.curate import actions, history
+from labeltool.curate.actions import ActionError
+from labeltool.curate.propagation import propagate
 
 B = "Suturing_B001"
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from labeltool.ui import actions
-from labeltool.ui.worklist import (
-    AccessDenied, FrameItem, frame_items, label_hardness, lane_for, next_unfinished, queue_order, visible_videos,
+from labeltool.curate import actions
+from labeltool.curate.users import AccessDenied, lane_for
+from labeltool.curate.queue import (
+    FrameItem, frame_items, label_hardness, next_unfinished, queue_order, visible_videos,
 )
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"

@@ -17,14 +17,13 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import proposals_for, record_from_row
 from labeltool.store.models import Frame, Label, User, Video
 from labeltool.store.videos import frame_rgb, get_frame
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.worklist import lane_for
 
 
 @dataclass(frozen=True)

@@ -21,15 +21,14 @@ from dataclasses import dataclass, field
 
 from sqlalchemy.orm import Session
 
+from labeltool.curate.actions import ActionError, EditResult, check_versions, current_record
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import EditConflict, get_label_row, revisions_for, save_label
 from labeltool.store.models import Revision, User
 from labeltool.store.videos import get_frame
-from labeltool.ui.actions import ActionError, EditResult, current_record, check_versions
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.worklist import lane_for
 
 GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame"})
 BARRIER_ACTIONS = frozenset({"propose"})

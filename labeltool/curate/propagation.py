@@ -18,15 +18,14 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 import labeltool
+from labeltool.curate.actions import ActionError, check_tool, current_record
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import mask_iou
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
 from labeltool.store.models import Frame, Run, utcnow
 from labeltool.store.videos import frame_rgb, get_frame
-from labeltool.ui.actions import ActionError, check_tool, current_record
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.worklist import lane_for
 
 MAX_PROPAGATE_FRAMES = 60
 

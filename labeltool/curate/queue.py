@@ -1,7 +1,8 @@
-"""Who may see which video, and in which order frames come up for correction.
+"""The work queue: which videos a person sees, and in which order frames come up for correction.
 
 - Residents see the videos of their active :class:`~labeltool.store.models.Assignment`
-  rows and edit that assignment's label lane; engineers and leads see every video (lane 0).
+  rows and edit that assignment's label lane; engineers and leads see every video (lane 0;
+  see :mod:`labeltool.curate.users`).
 - Videos: those picked by the sampler (latest :class:`SamplingDecision` per video) first,
   then by name.
 - Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
@@ -15,19 +16,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import and_, func, select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from labeltool.curate.users import SessionUser
 from labeltool.record import TOOLS, LabelStatus, frame_done
-from labeltool.store import StoreError
 from labeltool.store.models import Assignment, Frame, FrameSelection, Label, Proposal, SamplingDecision, Video
-from labeltool.ui.auth import SessionUser
 
 TIP_JUMP_SCALE_PX = 40.0  # a tip jump this large counts as maximally hard
-
-
-class AccessDenied(StoreError):
-    """The user may not open this video."""
 
 
 @dataclass(frozen=True)
@@ -83,27 +79,6 @@ def _picked_video_ids(session: Session) -> set[int]:
         select(SamplingDecision.video_id).join(latest, SamplingDecision.id == latest.c.last).where(SamplingDecision.picked.is_(True))
     ).all()
     return {r[0] for r in rows}
-
-
-def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
-    """The label lane ``user`` edits in ``video_id``; raises :class:`AccessDenied`.
-
-    Residents need an active assignment; engineers and leads may open any video (lane 0
-    unless they hold an assignment of their own).
-    """
-    row = session.execute(
-        select(Video.id, Assignment.lane)
-        .outerjoin(Assignment, and_(Assignment.video_id == Video.id, Assignment.user_id == user.id,
-                                    Assignment.active.is_(True)))
-        .where(Video.id == video_id)
-    ).first()
-    if row is None:
-        raise AccessDenied(f"video {video_id} does not exist; pick a video from your queue")
-    if row[1] is None:
-        if user.sees_all_videos:
-            return 0
-        raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
-    return int(row[1])
 
 
 def done_count(session: Session, video_id: int, lane: int) -> int:

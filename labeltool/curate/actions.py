@@ -24,13 +24,12 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from labeltool.curate.frames import FrameCache, FrameView, current_record, current_records, frame_with_video, load_view
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, save_label
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.frameview import FrameCache, FrameView, current_record, current_records, frame_with_video, load_view
-from labeltool.ui.worklist import lane_for
 
 HUMAN = "human"
 

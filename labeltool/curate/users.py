@@ -1,0 +1,60 @@
+"""Who is working, which videos they may open, and in which label lane they edit.
+
+- :class:`SessionUser` is the logged-in person as the server resolved them (from the session
+  token, never from anything a page or client says).
+- Roles: **residents** see the videos of their active assignments and edit that
+  assignment's lane (lane 1+ is an independent second annotation); **engineers** and
+  **leads** see every video and edit lane 0 unless they hold an assignment of their own.
+- :func:`lane_for` is the one access check every curation action makes; it raises
+  :class:`AccessDenied` with a message naming what to do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sqlalchemy import and_, select
+from sqlalchemy.orm import Session
+
+from labeltool.store import StoreError
+from labeltool.store.models import Assignment, Video
+
+SEES_ALL_VIDEOS = ("engineer", "lead")  # roles that may open any video
+
+
+class AccessDenied(StoreError):
+    """The user may not open this video."""
+
+
+@dataclass(frozen=True)
+class SessionUser:
+    """The logged-in person, as resolved on the server."""
+
+    id: int
+    name: str
+    role: str
+
+    @property
+    def sees_all_videos(self) -> bool:
+        return self.role in SEES_ALL_VIDEOS
+
+
+def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
+    """The label lane ``user`` edits in ``video_id``; raises :class:`AccessDenied`.
+
+    Residents need an active assignment; engineers and leads may open any video (lane 0
+    unless they hold an assignment of their own).
+    """
+    row = session.execute(
+        select(Video.id, Assignment.lane)
+        .outerjoin(Assignment, and_(Assignment.video_id == Video.id, Assignment.user_id == user.id,
+                                    Assignment.active.is_(True)))
+        .where(Video.id == video_id)
+    ).first()
+    if row is None:
+        raise AccessDenied(f"video {video_id} does not exist; pick a video from your queue")
+    if row[1] is None:
+        if user.sees_all_videos:
+            return 0
+        raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
+    return int(row[1])
