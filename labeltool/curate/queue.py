@@ -6,13 +6,16 @@
 - Videos: those picked by the sampler (latest :class:`SamplingDecision` per video) first,
   then by name.
 - Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
-  group the hardest first (low proposer score, low ``iou_prev``, large ``tip_jump_px``),
-  ties by frame index. A frame is *done* when every tool's label is done
-  (:func:`labeltool.record.frame_done`, ``LabelStatus.DONE``: accepted, rejected or absent).
+  group the hardest first, by the sampler's one difficulty formula over the labels still
+  proposed (:func:`frame_hardness`: low proposer score, low ``iou_prev``, large
+  ``tip_jump_px``, a lost tool), ties by frame index. A frame is *done* when every tool's
+  label is done (:func:`labeltool.record.frame_done`, ``LabelStatus.DONE``: accepted,
+  rejected or absent).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,9 +24,9 @@ from sqlalchemy.orm import Session
 
 from labeltool.curate.users import SessionUser
 from labeltool.record import TOOLS, LabelStatus, frame_done
+from labeltool.sample.strata import ProposalSignal, frame_difficulty
 from labeltool.store.models import Assignment, Frame, FrameSelection, Label, Proposal, SamplingDecision, Video
 
-TIP_JUMP_SCALE_PX = 40.0  # a tip jump this large counts as maximally hard
 
 
 @dataclass(frozen=True)
@@ -54,19 +57,17 @@ class FrameItem:
         return frame_done(self.status)
 
 
-def label_hardness(score: float | None, flags: dict[str, Any] | None) -> float:
-    """How likely a proposed label needs correction, in ``[0, 1]`` (1 = hardest)."""
-    flags = flags or {}
-    parts = [0.0]
-    if score is not None:
-        parts.append(1.0 - float(score))
-    if flags.get("iou_prev") is not None:
-        parts.append(1.0 - float(flags["iou_prev"]))
-    if flags.get("tip_jump_px") is not None:
-        parts.append(min(float(flags["tip_jump_px"]) / TIP_JUMP_SCALE_PX, 1.0))
-    if flags.get("tool_missing"):
-        parts.append(1.0)
-    return max(0.0, min(1.0, max(parts)))
+def frame_hardness(signals: Sequence[ProposalSignal], selection_difficulty: float | None = None) -> float:
+    """How likely a frame needs correction, in ``[0, 1]`` (1 = hardest).
+
+    The sampler's one difficulty formula (:func:`labeltool.sample.strata.frame_difficulty`)
+    over the frame's still-proposed labels, and at least the difficulty the sampler selected
+    the frame with; 0 when nothing is known.
+    """
+    h = frame_difficulty(signals) or 0.0
+    if selection_difficulty is not None:
+        h = max(h, min(1.0, float(selection_difficulty)))
+    return float(h)
 
 
 def _picked_video_ids(session: Session) -> set[int]:
@@ -142,27 +143,28 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
             .group_by(FrameSelection.frame_id)
         ).all()
     )
+    index_of = {int(fid): int(index) for fid, index in frames}
     status: dict[int, dict[str, str | None]] = {}
-    hard: dict[int, float] = {}
+    signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
+
+    def signal(frame_id: int, tool: str, score: float | None, flags: Any) -> None:
+        signals.setdefault(frame_id, {})[tool] = ProposalSignal.from_flags(
+            frame_index=index_of[frame_id], tool=tool, score=score, flags=flags if isinstance(flags, dict) else {})
+
     for frame_id, tool, st, score, flags in labels:
         status.setdefault(frame_id, {})[tool] = st
         if st == LabelStatus.PROPOSED.value:
-            hard[frame_id] = max(hard.get(frame_id, 0.0), label_hardness(score, flags))
-    if lane > 0:  # a second annotator starts from the machine proposals: rank by their scores
-        latest: dict[tuple[int, str], float | None] = {}
-        for frame_id, tool, score in session.execute(
-            select(Proposal.frame_id, Proposal.tool, Proposal.score)
+            signal(frame_id, tool, score, flags)
+    if lane > 0:  # a second annotator starts from the machine proposals: rank by the newest ones
+        for frame_id, tool, score, flags in session.execute(
+            select(Proposal.frame_id, Proposal.tool, Proposal.score, Proposal.payload["flags"])
             .join(Frame, Frame.id == Proposal.frame_id).where(Frame.video_id == video_id).order_by(Proposal.id)
         ):
-            latest[(frame_id, tool)] = score
-        for (frame_id, tool), score in latest.items():
-            if status.get(frame_id, {}).get(tool) in (None, LabelStatus.PROPOSED.value):
-                hard[frame_id] = max(hard.get(frame_id, 0.0), label_hardness(score, None))
+            if status.get(frame_id, {}).get(tool) is None:
+                signal(frame_id, tool, score, flags)
     items = []
     for frame_id, index in frames:
-        h = hard.get(frame_id, 0.0)
-        if frame_id in selected and selected[frame_id] is not None:
-            h = max(h, min(1.0, float(selected[frame_id])))
+        h = frame_hardness(list(signals.get(frame_id, {}).values()), selected.get(frame_id))
         items.append(
             FrameItem(
                 index=int(index), frame_id=int(frame_id), selected=frame_id in selected, hardness=h,

@@ -16,7 +16,9 @@ component           badness
 
 and the difficulty is the mean of the components that have data (a proposer that writes no
 ``iou_prev`` simply leaves that component out). The same formula, applied to the one or two
-proposals of a single frame, ranks frames inside a video (:func:`signals_to_frame_difficulty`).
+proposals of a single frame (:func:`frame_difficulty`), picks the hard frames of a video
+(:func:`signals_to_frame_difficulty`) and orders the correction queue
+(:mod:`labeltool.curate.queue`): there is one difficulty formula.
 
 Videos are binned by quantiles of their difficulty (:func:`quantile_bins`); a video with no
 proposals is ``unscored`` and forms its own bin. A stratum key joins the chosen factors,
@@ -146,20 +148,25 @@ def signals_to_difficulty(signals: Sequence[ProposalSignal]) -> Difficulty:
     )
 
 
+def frame_difficulty(signals: Sequence[ProposalSignal]) -> float | None:
+    """One frame's difficulty from its proposals (one per tool): the same formula, with
+    ``missing`` 1 when a tool is flagged missing; ``None`` without proposals."""
+    if not signals:
+        return None
+    return components_to_difficulty(
+        mean_score=_mean(s.score for s in signals),
+        mean_iou_prev=_mean(s.iou_prev for s in signals),
+        tip_jitter_px=_mean(s.tip_jump_px for s in signals),
+        missing_frac=1.0 if any(s.tool_missing for s in signals) else 0.0,
+    )
+
+
 def signals_to_frame_difficulty(signals: Sequence[ProposalSignal]) -> dict[int, float | None]:
-    """Per-frame difficulty (same formula; ``missing`` is 1 when a tool is flagged missing)."""
+    """Per-frame difficulty (:func:`frame_difficulty` of each frame's proposals)."""
     by_frame: dict[int, list[ProposalSignal]] = {}
     for s in signals:
         by_frame.setdefault(s.frame_index, []).append(s)
-    return {
-        f: components_to_difficulty(
-            mean_score=_mean(s.score for s in ss),
-            mean_iou_prev=_mean(s.iou_prev for s in ss),
-            tip_jitter_px=_mean(s.tip_jump_px for s in ss),
-            missing_frac=1.0 if any(s.tool_missing for s in ss) else 0.0,
-        )
-        for f, ss in sorted(by_frame.items())
-    }
+    return {f: frame_difficulty(ss) for f, ss in sorted(by_frame.items())}
 
 
 def bin_labels(n_bins: int) -> list[str]:

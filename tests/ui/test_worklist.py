@@ -5,27 +5,36 @@ from __future__ import annotations
 import pytest
 
 from labeltool.curate import actions
+from labeltool.sample.strata import ProposalSignal, signals_to_frame_difficulty
 from labeltool.curate.users import AccessDenied, lane_for
 from labeltool.curate.queue import (
-    FrameItem, frame_items, label_hardness, next_unfinished, queue_order, visible_videos,
+    FrameItem, frame_hardness, frame_items, next_unfinished, queue_order, visible_videos,
 )
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
 
 
+def _sig(tool="left", score=None, **flags):
+    return ProposalSignal.from_flags(frame_index=0, tool=tool, score=score, flags=flags)
+
+
 @pytest.mark.parametrize(
-    "score, flags, expected",
+    "signals, selected, expected",
     [
-        (None, {}, 0.0),                              # nothing known: not hard
-        (0.9, {}, pytest.approx(0.1)),                # confident proposal
-        (0.9, {"iou_prev": 0.3}, pytest.approx(0.7)),  # mask jumped between frames
-        (0.9, {"tip_jump_px": 80.0}, 1.0),            # tip jumped far: capped at 1
-        (0.95, {"tool_missing": True}, 1.0),           # proposer lost the tool
-        (0.2, {"iou_prev": 0.9, "tip_jump_px": 4.0}, pytest.approx(0.8)),  # the worst signal wins
+        ([], None, 0.0),                                              # nothing known: not hard
+        ([_sig(score=0.9)], None, pytest.approx(0.05)),               # confident: mean(1 - 0.9, no tool missing)
+        ([_sig(score=0.9, iou_prev=0.3)], None, pytest.approx(0.8 / 3)),  # the mask jumped between frames
+        ([_sig(score=0.9, tip_jump_px=80.0)], None, pytest.approx(1.1 / 3)),  # a far tip jump counts 1 at most
+        ([_sig(score=0.95, tool_missing=True)], None, pytest.approx(0.525)),  # the proposer lost the tool
+        ([_sig(score=0.2, iou_prev=0.9, tip_jump_px=4.0), _sig("right", score=0.6)], None,
+         pytest.approx((0.6 + 0.1 + 0.2 + 0.0) / 4)),                # both tools: the means of each signal
+        ([_sig(score=0.9)], 0.7, pytest.approx(0.7)),                 # at least the sampler's selection difficulty
     ],
 )
-def test_label_hardness(score, flags, expected):
-    assert label_hardness(score, flags) == expected
+def test_frame_hardness_is_the_samplers_frame_difficulty(signals, selected, expected):
+    assert frame_hardness(signals, selected) == expected
+    if signals:  # one formula: the sampler ranks frames with the very same numbers
+        assert frame_hardness(signals) == pytest.approx(signals_to_frame_difficulty(signals)[0])
 
 
 def _item(index, selected=False, hard=0.0, left=None, right=None):
