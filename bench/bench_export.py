@@ -76,7 +76,7 @@ def _common_route(store, root: Path, *, images: bool) -> Path:
 
     from labeltool.export import ExportFilters
     from labeltool.export.polygons import external_polygons
-    from labeltool.export.selection import select_for_export
+    from labeltool.export.service import select_for_export
     from labeltool.store.videos import frame_jpeg
 
     filters = ExportFilters(split_all="train")
@@ -111,7 +111,7 @@ def _common_route(store, root: Path, *, images: bool) -> Path:
 def _fidelity(store, label_dir_for, holed: set[tuple[str, int, str]]) -> dict[str, list[float]]:
     """IoU of each row (rasterised as ultralytics does) vs the stored mask, by mask group."""
     from labeltool.export import ExportFilters
-    from labeltool.export.selection import select_for_export
+    from labeltool.export.service import select_for_export
     from labeltool.export.yolo import seg_row_to_mask
     from labeltool.masks import mask_iou
 
@@ -136,7 +136,7 @@ def _fidelity(store, label_dir_for, holed: set[tuple[str, int, str]]) -> dict[st
 
 def run() -> list[Row]:
     from labeltool.export import ExportFilters, ExportOptions, export_dataset
-    from labeltool.export.selection import select_for_export
+    from labeltool.export.service import select_for_export
     from labeltool.ingest import ingest_path
     from labeltool.store import Store
     from labeltool.synth import generate_dataset

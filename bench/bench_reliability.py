@@ -1,4 +1,4 @@
-"""8 concurrent editor processes for 60 s on SQLite and on PostgreSQL (see labeltool.store.loadtest)."""
+"""8 concurrent editor processes for 60 s on SQLite and on PostgreSQL (see bench/loadtest.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import tempfile
 from pathlib import Path
 
 from bench.common import Row
-from labeltool.store.loadtest import make_targets, run_editors
+from bench.loadtest import make_targets, run_editors
 
 SECONDS = float(os.environ.get("LABELTOOL_BENCH_EDIT_SECONDS", "60"))
 

@@ -126,11 +126,9 @@ def users_add(ref: StoreRef, name: str, role: str, password_stdin: bool) -> None
 @pass_store
 def users_list(ref: StoreRef) -> None:
     """List users and roles."""
-    from sqlalchemy import select
+    from labeltool.store.users import list_users
 
-    from labeltool.store.models import User
-
-    for u in ref.get().read(lambda s: list(s.scalars(select(User).order_by(User.name)))):
+    for u in ref.get().read(list_users):
         click.echo(f"{u.name:<24} {u.role:<10} {'active' if u.active else 'disabled'}")
 
 

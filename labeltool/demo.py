@@ -11,12 +11,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sqlalchemy import func, select
-
 from labeltool.cli import cli
+from labeltool.sample.service import latest_batch
 from labeltool.store import Store
-from labeltool.store.models import Assignment, SamplingDecision, User
-from labeltool.store.users import add_user
+from labeltool.store.assignments import active_assignments
+from labeltool.store.users import add_user, list_users
 
 DEMO_PASSWORD = "labeltool-demo"
 DEMO_USERS = (("lead", "lead"), ("engineer", "engineer"), ("resident1", "resident"), ("resident2", "resident"))
@@ -29,15 +28,11 @@ def run_step(args: list[str]) -> None:
 
 def ensure_users(store: Store) -> None:
     def go(s):
-        have = set(s.scalars(select(User.name)))
+        have = {u.name for u in list_users(s)}
         for name, role in DEMO_USERS:
             if name not in have:
                 add_user(s, name, role, DEMO_PASSWORD)
     store.write(go)
-
-
-def _count(store: Store, model) -> int:  # noqa: ANN001
-    return store.read(lambda s: s.scalar(select(func.count()).select_from(model)) or 0)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -57,10 +52,10 @@ def main(argv: list[str] | None = None) -> None:
     store = Store.open(url)
     ensure_users(store)
     run_step([*db, "propose", "--proposer", "classical"])
-    if _count(store, SamplingDecision) == 0:
+    if store.read(latest_batch) is None:
         n = max(2, args.videos - 1)
         run_step([*db, "sample", "--n", str(n), "--val", "1", "--seed", "0"])
-    if _count(store, Assignment) == 0:
+    if not store.read(active_assignments):
         run_step([*db, "assign", "--residents", "resident1,resident2"])
     run_step([*db, "status"])
     store.close()

@@ -11,19 +11,20 @@ import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
-from labeltool.store.labels import proposals_for, record_from_row
-from labeltool.store.models import Frame, Label, User, Video
-from labeltool.store.videos import frame_rgb, get_frame
+from labeltool.store.labels import labels_of_frame, proposals_for
+from labeltool.store.videos import frame_ids_at, frame_rgb, frame_with_video
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Frame, Video
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ def video_meta(video: Video) -> dict[str, Any]:
 
 def _blank(tool: str, frame: Frame, size_hw: tuple[int, int]) -> LabelRecord:
     return LabelRecord(
-        tool=tool, rle=empty_rle(size_hw), visible=False, status=LabelStatus.PROPOSED, source="none",
+        tool=tool, rle=empty_rle(size_hw), visible=False, status=LabelStatus.PROPOSED, source=NO_SOURCE,
         version=0, frame_id=frame.id, video_id=frame.video_id, frame_index=frame.index,
     )
 
@@ -78,11 +79,7 @@ def current_record(session: Session, frame: Frame, tool: str, lane: int) -> Labe
 
 def current_records(session: Session, frame: Frame, lane: int, tools: Sequence[str] = TOOLS) -> dict[str, LabelRecord]:
     """:func:`current_record` for several tools with one query."""
-    rows = session.execute(
-        select(Label, User.name).outerjoin(User, User.id == Label.author_id)
-        .where(Label.frame_id == frame.id, Label.lane == lane, Label.tool.in_(list(tools)))
-    ).all()
-    found = {row.tool: record_from_row(row, author=name, frame=frame) for row, name in rows}
+    found = labels_of_frame(session, frame, lane, tools)
     out = {}
     for tool in tools:
         if tool in found:
@@ -135,10 +132,7 @@ class FrameCache:
 
         def _load() -> None:
             def _read(session: Session) -> None:
-                ids = session.execute(
-                    select(Frame.id).where(Frame.video_id == video_id, Frame.index.in_(list(indices)))
-                ).scalars().all()
-                for fid in ids:
+                for fid in frame_ids_at(session, video_id, indices):
                     with self._lock:
                         if fid in self._items:
                             continue
@@ -147,16 +141,6 @@ class FrameCache:
             self.store.read(_read)
 
         self._pool.submit(_load)
-
-
-def frame_with_video(session: Session, video_id: int, index: int) -> Frame:
-    """:func:`~labeltool.store.videos.get_frame` with its video loaded in the same query."""
-    from sqlalchemy.orm import joinedload
-
-    frame = session.scalar(
-        select(Frame).options(joinedload(Frame.video)).where(Frame.video_id == video_id, Frame.index == index)
-    )
-    return frame if frame is not None else get_frame(session, video_id, index)  # raises the clear error
 
 
 def load_view(

@@ -18,17 +18,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from sqlalchemy.orm import Session
 
 from labeltool.curate.actions import ActionError, EditResult, check_versions, current_record
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import EditConflict, get_label_row, revisions_for, save_label
-from labeltool.store.models import Revision, User
+from labeltool.store.users import user_name
 from labeltool.store.videos import get_frame
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Revision
 
 GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame"})
 BARRIER_ACTIONS = frozenset({"propose"})
@@ -65,14 +69,13 @@ def _restore(payload: dict | None, template: LabelRecord) -> LabelRecord:
     if payload is None:  # the label did not exist before: back to an empty, unreviewed label
         return template.with_changes(
             rle=empty_rle(template.size_hw), tip_xy=None, visible=False, status=LabelStatus.PROPOSED,
-            source="none", score=None, flags={},
+            source=NO_SOURCE, score=None, flags={},
         )
     return LabelRecord.from_payload(payload)
 
 
 def _user_name(session: Session, user_id: int | None) -> str:
-    user = session.get(User, user_id) if user_id is not None else None
-    return user.name if user else "a proposer"
+    return user_name(session, user_id) or "a proposer"
 
 
 def _step(store: Store, user: SessionUser, video_id: int, frame_index: int, versions: Mapping[str, int], *, redo: bool) -> EditResult:

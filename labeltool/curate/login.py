@@ -21,11 +21,10 @@ import time
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import func, select, update
-
 from labeltool.curate.users import SessionUser
 from labeltool.store import Store, StoreError
-from labeltool.store.models import AuthSession, LoginAttempt, User, utcnow
+from labeltool.store import users as user_rows
+from labeltool.store.models import utcnow
 
 SESSION_TTL = timedelta(hours=12)
 MAX_FAILURES = 5
@@ -45,18 +44,12 @@ def token_sha256(token: str) -> str:
 
 
 def _recent_failures(session: Any, name: str, now: datetime) -> tuple[int, datetime | None]:
+    """Failed log-ins for ``name`` in the window, counted from the last success if later."""
     since = now - FAILURE_WINDOW
-    last_ok = session.scalar(
-        select(func.max(LoginAttempt.created_at)).where(LoginAttempt.user_name == name, LoginAttempt.ok.is_(True))
-    )
+    last_ok = user_rows.last_successful_login(session, name)
     if last_ok is not None and last_ok > since:
         since = last_ok  # a success resets the count
-    rows = session.execute(
-        select(func.count(), func.min(LoginAttempt.created_at)).where(
-            LoginAttempt.user_name == name, LoginAttempt.ok.is_(False), LoginAttempt.created_at > since
-        )
-    ).one()
-    return int(rows[0] or 0), rows[1]
+    return user_rows.failed_logins_since(session, name, since)
 
 
 def login(store: Store, name: str, password: str, *, ttl: timedelta = SESSION_TTL) -> tuple[str, SessionUser]:
@@ -65,8 +58,6 @@ def login(store: Store, name: str, password: str, *, ttl: timedelta = SESSION_TT
     Raises :class:`LoginRefused` when the user name is rate limited and :class:`AuthError`
     for a wrong name or password (the same message for both).
     """
-    from labeltool.store.users import authenticate
-
     name = (name or "").strip()[:64]
     if not name or not password:
         raise AuthError("enter your user name and password")
@@ -79,17 +70,13 @@ def login(store: Store, name: str, password: str, *, ttl: timedelta = SESSION_TT
             f"too many failed log-ins for {name!r}: wait {minutes} minute{'s' if minutes != 1 else ''} "
             "and try again, or ask a lead to reset your password"
         )
-    user = store.read(lambda s: authenticate(s, name, password))  # scrypt, outside any write lock
+    user = store.read(lambda s: user_rows.authenticate(s, name, password))  # scrypt, outside any write lock
     token = secrets.token_urlsafe(32)
 
     def _record(session: Any) -> SessionUser | None:
-        session.add(LoginAttempt(user_name=name, ok=user is not None, created_at=utcnow()))
-        if user is None:
-            return None
-        session.add(
-            AuthSession(token_sha256=token_sha256(token), user_id=user.id, created_at=now, expires_at=now + ttl)
-        )
-        return SessionUser(id=user.id, name=user.name, role=user.role)
+        user_rows.record_login(session, name, user, token_sha256=token_sha256(token), now=utcnow(),
+                               expires_at=now + ttl)
+        return SessionUser(id=user.id, name=user.name, role=user.role) if user is not None else None
 
     who = store.write(_record)
     if who is None:
@@ -144,17 +131,8 @@ def user_for_token(store: Store, token: str | None, *, max_age_s: float = 0.0) -
             return hit
 
     def _lookup(session: Any) -> SessionUser | None:
-        row = session.execute(
-            select(User.id, User.name, User.role)
-            .join(AuthSession, AuthSession.user_id == User.id)
-            .where(
-                AuthSession.token_sha256 == digest,
-                AuthSession.revoked.is_(False),
-                AuthSession.expires_at > utcnow(),
-                User.active.is_(True),
-            )
-        ).first()
-        return SessionUser(id=row[0], name=row[1], role=row[2]) if row else None
+        row = user_rows.session_user(session, digest, utcnow())
+        return SessionUser(*row) if row else None
 
     user = store.read(_lookup)
     if user is not None:
@@ -168,4 +146,4 @@ def logout(store: Store, token: str | None) -> None:
         return
     digest = token_sha256(token)
     _RECENT.drop(digest)
-    store.write(lambda s: s.execute(update(AuthSession).where(AuthSession.token_sha256 == digest).values(revoked=True)))
+    store.write(lambda s: user_rows.revoke_session(s, digest))

@@ -9,12 +9,10 @@ route re-seeds from a human label when it passes one (a person's mask beats a wa
 
 from __future__ import annotations
 
-import socket
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 import labeltool
@@ -24,8 +22,11 @@ from labeltool.masks import mask_iou
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
-from labeltool.store.models import Frame, Run, utcnow
-from labeltool.store.videos import frame_rgb, get_frame
+from labeltool.store.runs import FINISHED, add_run, set_frames_done
+from labeltool.store.videos import frame_rgb, frames_between, get_frame
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Frame
 
 MAX_PROPAGATE_FRAMES = 60
 
@@ -87,12 +88,7 @@ def propagate(
     def _read(session: Session) -> tuple[int, LabelRecord, list[Frame], list[np.ndarray], dict[int, LabelRecord]]:
         lane = lane_for(session, user, video_id)
         frame = get_frame(session, video_id, int(frame_index))
-        frames = list(
-            session.scalars(
-                select(Frame).where(Frame.video_id == video_id, Frame.index >= frame.index, Frame.index <= frame.index + n_frames)
-                .order_by(Frame.index)
-            )
-        )
+        frames = frames_between(session, video_id, frame.index, frame.index + n_frames)
         source = current_record(session, frame, tool, lane)
         human = {}
         for i, fr in enumerate(frames[1:], start=1):
@@ -120,15 +116,12 @@ def propagate(
         stopped = frames[stop_i].index if stop_i is not None and stop_i not in human else None
 
     def _write(session: Session) -> PropagateResult:
-        run = Run(
-            proposer="propagate", model_ids={"method": method}, prompt=None,
+        run = add_run(
+            session, proposer="propagate", model_ids={"method": method}, code_version=labeltool.__version__,
             params={"video_id": video_id, "source_frame": int(frame_index), "tool": tool, "n_frames": n_frames,
                     "lane": lane, "user": user.name, "source_version": source.version},
-            code_version=labeltool.__version__, status="finished", started_at=utcnow(), finished_at=utcnow(),
-            host=socket.gethostname()[:255],
+            status=FINISHED,
         )
-        session.add(run)
-        session.flush()
         outcomes: dict[int, str] = {}
         prev = source.mask
         for i, step in enumerate(steps, start=1):
@@ -146,7 +139,7 @@ def propagate(
             )
             outcomes[fr.index] = apply_proposal(session, record, frame_id=fr.id, run_id=run.id, lane=lane)
             prev = mask
-        run.frames_done = len(outcomes)
+        set_frames_done(session, run.id, len(outcomes))
         return PropagateResult(run_id=run.id, method=method, outcomes=outcomes, stopped_at=stopped)
 
     return store.write(_write)

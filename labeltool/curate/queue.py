@@ -19,14 +19,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from labeltool.curate import service
 from labeltool.curate.users import SessionUser
 from labeltool.record import TOOLS, LabelStatus, frame_done
+from labeltool.sample.service import picked_video_ids
 from labeltool.sample.strata import ProposalSignal, frame_difficulty
-from labeltool.store.models import Assignment, Frame, FrameSelection, Label, Proposal, SamplingDecision, Video
-
+from labeltool.store import assignments
+from labeltool.store.videos import list_videos
 
 
 @dataclass(frozen=True)
@@ -70,80 +71,27 @@ def frame_hardness(signals: Sequence[ProposalSignal], selection_difficulty: floa
     return float(h)
 
 
-def _picked_video_ids(session: Session) -> set[int]:
-    latest = (
-        select(SamplingDecision.video_id, func.max(SamplingDecision.id).label("last"))
-        .group_by(SamplingDecision.video_id)
-        .subquery()
-    )
-    rows = session.execute(
-        select(SamplingDecision.video_id).join(latest, SamplingDecision.id == latest.c.last).where(SamplingDecision.picked.is_(True))
-    ).all()
-    return {r[0] for r in rows}
-
-
-def done_count(session: Session, video_id: int, lane: int) -> int:
-    """Done frames of a video: every tool's label is in ``LabelStatus.DONE`` (one query)."""
-    per_frame = (
-        select(Label.frame_id)
-        .join(Frame, Frame.id == Label.frame_id)
-        .where(Frame.video_id == video_id, Label.lane == lane, Label.status.in_(LabelStatus.values(LabelStatus.DONE)))
-        .group_by(Label.frame_id)
-        .having(func.count() >= len(TOOLS))
-        .subquery()
-    )
-    return int(session.scalar(select(func.count()).select_from(per_frame)) or 0)
-
-
-def _done_counts(session: Session, video_ids: list[int], lanes: dict[int, int]) -> dict[int, int]:
-    return {vid: done_count(session, vid, lanes[vid]) for vid in video_ids}
-
-
 def visible_videos(session: Session, user: SessionUser) -> list[VideoItem]:
     """The videos ``user`` may open, sampled ones first."""
     if user.sees_all_videos:
-        videos = list(session.scalars(select(Video).order_by(Video.name)))
-        own = dict(
-            session.execute(
-                select(Assignment.video_id, Assignment.lane).where(Assignment.user_id == user.id, Assignment.active.is_(True))
-            ).all()
-        )
-        lanes = {v.id: int(own.get(v.id, 0)) for v in videos}
+        own = assignments.user_lanes(session, user.id)
+        videos = [(v, own.get(v.id, 0)) for v in list_videos(session)]
     else:
-        rows = session.execute(
-            select(Video, Assignment.lane)
-            .join(Assignment, Assignment.video_id == Video.id)
-            .where(Assignment.user_id == user.id, Assignment.active.is_(True))
-            .order_by(Video.name)
-        ).all()
-        videos = [v for v, _ in rows]
-        lanes = {v.id: int(lane) for v, lane in rows}
-    picked = _picked_video_ids(session)
-    done = _done_counts(session, [v.id for v in videos], lanes)
+        videos = assignments.assigned_videos(session, user.id)
+    picked = picked_video_ids(session)
     items = [
-        VideoItem(video_id=v.id, name=v.name, lane=lanes[v.id], picked=v.id in picked, frames=v.frame_count, done=done[v.id])
-        for v in videos
+        VideoItem(video_id=v.id, name=v.name, lane=lane, picked=v.id in picked, frames=v.frame_count,
+                  done=service.done_frame_count(session, v.id, lane))
+        for v, lane in videos
     ]
     return sorted(items, key=lambda it: (not it.picked, it.name))
 
 
 def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
     """Every frame of a video with its label status and hardness, in frame order."""
-    frames = session.execute(select(Frame.id, Frame.index).where(Frame.video_id == video_id).order_by(Frame.index)).all()
-    labels = session.execute(
-        select(Label.frame_id, Label.tool, Label.status, Label.score, Label.flags)
-        .join(Frame, Frame.id == Label.frame_id)
-        .where(Frame.video_id == video_id, Label.lane == lane)
-    ).all()
-    selected: dict[int, float | None] = dict(
-        session.execute(
-            select(FrameSelection.frame_id, func.max(FrameSelection.difficulty))
-            .join(Frame, Frame.id == FrameSelection.frame_id)
-            .where(Frame.video_id == video_id)
-            .group_by(FrameSelection.frame_id)
-        ).all()
-    )
-    index_of = {int(fid): int(index) for fid, index in frames}
+    frames = service.frame_indices(session, video_id)
+    selected = service.selection_difficulty(session, video_id)
+    index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
     signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
 
@@ -151,27 +99,22 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         signals.setdefault(frame_id, {})[tool] = ProposalSignal.from_flags(
             frame_index=index_of[frame_id], tool=tool, score=score, flags=flags if isinstance(flags, dict) else {})
 
-    for frame_id, tool, st, score, flags in labels:
+    for frame_id, tool, st, score, flags in service.label_states(session, video_id, lane):
         status.setdefault(frame_id, {})[tool] = st
         if st == LabelStatus.PROPOSED.value:
             signal(frame_id, tool, score, flags)
     if lane > 0:  # a second annotator starts from the machine proposals: rank by the newest ones
-        for frame_id, tool, score, flags in session.execute(
-            select(Proposal.frame_id, Proposal.tool, Proposal.score, Proposal.payload["flags"])
-            .join(Frame, Frame.id == Proposal.frame_id).where(Frame.video_id == video_id).order_by(Proposal.id)
-        ):
+        for frame_id, tool, score, flags in service.proposal_signals(session, video_id):
             if status.get(frame_id, {}).get(tool) is None:
                 signal(frame_id, tool, score, flags)
-    items = []
-    for frame_id, index in frames:
-        h = frame_hardness(list(signals.get(frame_id, {}).values()), selected.get(frame_id))
-        items.append(
-            FrameItem(
-                index=int(index), frame_id=int(frame_id), selected=frame_id in selected, hardness=h,
-                status={t: status.get(frame_id, {}).get(t) for t in TOOLS},
-            )
+    return [
+        FrameItem(
+            index=index, frame_id=frame_id, selected=frame_id in selected,
+            hardness=frame_hardness(list(signals.get(frame_id, {}).values()), selected.get(frame_id)),
+            status={t: status.get(frame_id, {}).get(t) for t in TOOLS},
         )
-    return items
+        for frame_id, index in frames
+    ]
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sqlalchemy import and_, select
 from sqlalchemy.orm import Session
 
 from labeltool.store import StoreError
-from labeltool.store.models import Assignment, Video
+from labeltool.store.assignments import video_lane
 
 SEES_ALL_VIDEOS = ("engineer", "lead")  # roles that may open any video
 
@@ -45,16 +44,11 @@ def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
     Residents need an active assignment; engineers and leads may open any video (lane 0
     unless they hold an assignment of their own).
     """
-    row = session.execute(
-        select(Video.id, Assignment.lane)
-        .outerjoin(Assignment, and_(Assignment.video_id == Video.id, Assignment.user_id == user.id,
-                                    Assignment.active.is_(True)))
-        .where(Video.id == video_id)
-    ).first()
-    if row is None:
+    exists, lane = video_lane(session, user.id, video_id)
+    if not exists:
         raise AccessDenied(f"video {video_id} does not exist; pick a video from your queue")
-    if row[1] is None:
+    if lane is None:
         if user.sees_all_videos:
             return 0
         raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
-    return int(row[1])
+    return lane

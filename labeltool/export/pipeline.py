@@ -17,7 +17,8 @@ from tqdm import tqdm
 from labeltool.export import coco, yolo
 from labeltool.export.fidelity import FidelityReport, coco_fidelity, decode_instances, yolo_fidelity
 from labeltool.export.manifest import build_manifest, save_manifest, sha256_bytes
-from labeltool.export.selection import ExportError, ExportFilters, ExportSelection, select_for_export
+from labeltool.export.selection import ExportError, ExportFilters, ExportSelection
+from labeltool.export.service import select_for_export
 from labeltool.export.writer import atomic_dir, check_out_path
 from labeltool.store import Store
 from labeltool.store.videos import frame_jpeg

@@ -25,13 +25,14 @@ import re
 from collections import Counter
 from dataclasses import dataclass, field
 
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from typing import TYPE_CHECKING
 
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store.db import StoreError
-from labeltool.store.labels import record_from_row
-from labeltool.store.models import SPLITS, Frame, Label, Revision, User, Video
+from labeltool.store.models import SPLITS
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Frame, Video
 
 EXPORTABLE_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.CORRECTED, LabelStatus.PROPOSED)  # --status choices
 # The default: the exportable done labels (absent tools are always kept as negatives).
@@ -149,36 +150,18 @@ def _no_labels_message(filters: ExportFilters, counts: dict[str, int]) -> str:
     return f"no {wanted} labels to export in lane 0{where} (labels in the store: {have}); {hint}"
 
 
-def select_for_export(session: Session, filters: ExportFilters) -> ExportSelection:
-    """Read the frames and labels an export holds (one consistent read in ``session``)."""
-    videos = {v.id: v for v in session.scalars(select(Video).order_by(Video.name))}
-    if filters.videos:
-        by_name = {v.name: v for v in videos.values()}
-        unknown = [n for n in filters.videos if n not in by_name]
-        if unknown:
-            raise ExportError(
-                f"no video {', '.join(map(repr, unknown))} in the store; see `labeltool status` for names"
-            )
-        videos = {by_name[n].id: by_name[n] for n in sorted(set(filters.videos))}
-    in_videos = (Label.lane == 0, Frame.video_id.in_(list(videos)))
-    status_counts = dict(
-        session.execute(
-            select(Label.status, func.count()).join(Frame, Frame.id == Label.frame_id)
-            .where(*in_videos).group_by(Label.status)
-        ).all()
-    )
-    decided_statuses = LabelStatus.values({*filters.statuses, LabelStatus.ABSENT})
-    names = {u.id: u.name for u in session.scalars(select(User))}
-    rows = session.execute(  # only decided (and rejected) labels are read: the rest never reach an export
-        select(Label, Frame)
-        .join(Frame, Frame.id == Label.frame_id)
-        .where(*in_videos, Label.status.in_([*decided_statuses, LabelStatus.REJECTED.value]))
-        .order_by(Frame.video_id, Frame.index, Label.tool)
-    ).all()
+def build_selection(
+    filters: ExportFilters, videos: dict[int, Video], labels: list[tuple[Frame, LabelRecord]],
+    *, status_counts: dict[str, int], max_revision_id: int | None,
+) -> ExportSelection:
+    """The selection from the lane-0 labels read for it (pure; see the module docstring).
+
+    ``labels`` holds the decided (included or absent) and rejected labels of ``videos``, each
+    with its frame; ``status_counts`` counts every lane-0 label of those videos by status.
+    """
     per_frame: dict[int, tuple[Frame, dict[str, LabelRecord]]] = {}
     rejected: dict[int, set[str]] = {}
-    for row, frame in rows:
-        record = record_from_row(row, author=names.get(row.author_id), frame=frame)
+    for frame, record in labels:
         per_frame.setdefault(frame.id, (frame, {}))
         if record.status is LabelStatus.REJECTED:
             rejected.setdefault(frame.id, set()).add(record.tool)
@@ -236,8 +219,7 @@ def select_for_export(session: Session, filters: ExportFilters) -> ExportSelecti
             f"video names map to the same file name ({clash[0]}); rename one of the videos so the "
             "names differ in letters, digits, '.', '_' or '-'"
         )
-    max_rev = session.scalar(select(func.max(Revision.id)))
     exported = Counter(r.status.value for i in items for r in i.labels.values())
     not_selected = {k: v - exported.get(k, 0) for k, v in sorted(status_counts.items()) if v - exported.get(k, 0)}
-    return ExportSelection(items=items, filters=filters, skipped=skipped, max_revision_id=max_rev,
+    return ExportSelection(items=items, filters=filters, skipped=skipped, max_revision_id=max_revision_id,
                            labels_not_exported=not_selected)

@@ -16,26 +16,29 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import time
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sqlalchemy import func, select, text, update
 from sqlalchemy.orm import Session
 
 from labeltool import __version__
 from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
-from labeltool.record import LabelRecord
-from labeltool.store import Store, claims
+from labeltool.store import Store, claims, runs
 from labeltool.store.labels import apply_proposal
-from labeltool.store.models import Frame, FrameImage, Proposal, Run, Video, WorkClaim, utcnow
-from labeltool.store.videos import decode_jpeg_rgb, get_video, list_videos
+from labeltool.store.runs import run_frames_count
+from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, get_video, list_videos
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Run, Video, WorkClaim
+
+__all__ = ["RunSummary", "code_version", "find_run", "frames_to_do", "open_run", "previous_labels",
+           "run_frames_count", "run_identity", "run_proposer"]
 
 READ_CHUNK = 16  # frames decoded per read transaction
 
@@ -90,7 +93,7 @@ def run_identity(proposer: Proposer) -> dict[str, Any]:
 def find_run(session: Session, proposer: Proposer) -> Run | None:
     """The newest run with the same proposer, params, model ids and prompt."""
     ident = run_identity(proposer)
-    for run in session.scalars(select(Run).where(Run.proposer == proposer.name).order_by(Run.id.desc())):
+    for run in runs.runs_of(session, proposer.name):
         if (run.params or {}) == ident["params"] and (run.model_ids or {}) == ident["model_ids"] and run.prompt == ident["prompt"]:
             return run
     return None
@@ -100,18 +103,14 @@ def open_run(store: Store, proposer: Proposer, *, new_run: bool = False) -> tupl
     """``(run_id, resumed)``: the matching run set back to running, or a new one."""
 
     def _open(session: Session) -> tuple[int, bool]:
-        if session.get_bind().dialect.name == "postgresql":  # workers opening at once share one run
-            session.execute(text("SELECT pg_advisory_xact_lock(7860002)"))
+        runs.lock_run_opening(session)  # workers opening at once share one run
         run = None if new_run else find_run(session, proposer)
         if run is not None:
-            run.status, run.finished_at, run.host = "running", None, socket.gethostname()[:255]
+            runs.resume_run(session, run)
             return run.id, True
         ident = run_identity(proposer)
-        run = Run(proposer=proposer.name, model_ids=ident["model_ids"], prompt=ident["prompt"],
-                  params=ident["params"], code_version=code_version(), status="running",
-                  started_at=utcnow(), frames_done=0, host=socket.gethostname()[:255])
-        session.add(run)
-        session.flush()
+        run = runs.add_run(session, proposer=proposer.name, model_ids=ident["model_ids"], prompt=ident["prompt"],
+                           params=ident["params"], code_version=code_version())
         return run.id, False
 
     return store.write(_open)
@@ -119,26 +118,14 @@ def open_run(store: Store, proposer: Proposer, *, new_run: bool = False) -> tupl
 
 def frames_to_do(session: Session, run_id: int, video_id: int) -> list[tuple[int, int]]:
     """``(frame_id, index)`` of the video's frames without a proposal of this run, in order."""
-    done = select(Proposal.frame_id).where(Proposal.run_id == run_id).distinct()
-    rows = session.execute(
-        select(Frame.id, Frame.index)
-        .where(Frame.video_id == video_id, Frame.id.not_in(done))
-        .order_by(Frame.index)
-    ).all()
-    return [(int(a), int(b)) for a, b in rows]
+    return runs.frames_without_proposal(session, run_id, video_id)
 
 
 def previous_labels(session: Session, run_id: int, video_id: int, index: int) -> FrameLabels | None:
     """This run's labels of frame ``index`` of the video (None when there are none)."""
     if index < 0:
         return None
-    rows = session.execute(
-        select(Proposal).join(Frame, Frame.id == Proposal.frame_id)
-        .where(Proposal.run_id == run_id, Frame.video_id == video_id, Frame.index == index)
-    ).scalars().all()
-    if not rows:
-        return None
-    return {p.tool: LabelRecord.from_payload(p.payload) for p in rows}
+    return runs.run_proposals_at(session, run_id, video_id, index) or None
 
 
 def _contiguous(todo: list[tuple[int, int]]) -> Iterator[list[tuple[int, int]]]:
@@ -157,7 +144,7 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
     order = [fid for fid, _ in block]
     for start in range(0, len(order), READ_CHUNK):
         chunk = order[start:start + READ_CHUNK]
-        blobs = store.read(lambda s: dict(s.execute(select(FrameImage.frame_id, FrameImage.jpeg).where(FrameImage.frame_id.in_(chunk))).all()))
+        blobs = store.read(lambda s: frame_jpegs(s, chunk))
         for fid in chunk:
             yield ids[fid], decode_jpeg_rgb(blobs[fid])
 
@@ -166,7 +153,7 @@ def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) 
     def _tx(session: Session) -> list[str]:
         results = [apply_proposal(session, rec, frame_id=frame_id, run_id=run_id) for rec in labels.values()]
         if any(r != "duplicate" for r in results):
-            session.execute(update(Run).where(Run.id == run_id).values(frames_done=Run.frames_done + 1))
+            runs.count_frame_done(session, run_id)
         return results
 
     return store.write(_tx)
@@ -235,13 +222,10 @@ def run_proposer(
         status = "finished" if _all_done(store, run_id, plan) else "running"  # running = resumable
     finally:
         if held is not None:  # stopped early or failed: hand the video back at once
-            _release(store, held.id, worker)
+            claims.release(store, held.id, worker)
         bar.close()
         summary.seconds = time.perf_counter() - t0
-        store.write(lambda s: s.execute(
-            update(Run).where(Run.id == run_id).values(
-                status=status, finished_at=utcnow() if status == "finished" else None)
-        ))
+        store.write(lambda s: runs.set_run_status(s, run_id, status))
     return summary
 
 
@@ -249,21 +233,5 @@ def frames_to_do_any(store: Store, run_id: int, video_id: int) -> bool:
     return bool(store.read(lambda s: frames_to_do(s, run_id, video_id)))
 
 
-def _release(store: Store, claim_id: int, worker: str) -> None:
-    """Reopen a claim this worker holds (it stopped before finishing the video)."""
-
-    def go(session: Session) -> None:
-        row = session.get(WorkClaim, claim_id)
-        if row is not None and row.worker == worker and row.status == "claimed":
-            row.status, row.worker, row.expires_at = "open", None, None
-
-    store.write(go)
-
-
 def _all_done(store: Store, run_id: int, plan: list) -> bool:
     return store.read(lambda s: all(not frames_to_do(s, run_id, v.id) for v, _, _ in plan))
-
-
-def run_frames_count(session: Session, run_id: int) -> int:
-    """Distinct frames with a proposal of the run (what ``frames_done`` counts)."""
-    return int(session.scalar(select(func.count(func.distinct(Proposal.frame_id))).where(Proposal.run_id == run_id)) or 0)

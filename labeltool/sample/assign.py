@@ -17,12 +17,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from labeltool.sample.service import SampleError
-from labeltool.store.models import Assignment, FrameSelection, Frame, SamplingDecision, User, Video
-from labeltool.store.users import get_user
+from labeltool.sample.service import SampleError, latest_decisions, selected_frame_count
+from labeltool.store import assignments
+from labeltool.store.users import get_user, user_name
 from labeltool.store.videos import get_video
 
 
@@ -76,24 +75,15 @@ class AssignResult:
 
 def picked_video_frames(session: Session, batch: str | None = None) -> dict[int, int]:
     """``video_id -> frames to annotate`` for videos whose latest decision picked them."""
-    q = select(SamplingDecision).order_by(SamplingDecision.id)
-    if batch is not None:
-        q = q.where(SamplingDecision.batch == batch)
-    latest: dict[int, SamplingDecision] = {}
-    for d in session.scalars(q):
-        latest[d.video_id] = d
+    latest = latest_decisions(session, batch)
     picked = {vid: d.batch for vid, d in latest.items() if d.picked}
     if not picked:
         where = f"in batch {batch!r}" if batch else "in this store"
         raise SampleError(f"no picked videos {where}; run `labeltool sample` first")
     out: dict[int, int] = {}
     for vid, b in sorted(picked.items()):
-        n = session.scalar(
-            select(func.count()).select_from(FrameSelection)
-            .join(Frame, Frame.id == FrameSelection.frame_id)
-            .where(FrameSelection.batch == b, Frame.video_id == vid)
-        )
-        out[vid] = int(n) if n else int(session.get(Video, vid).frame_count)
+        n = selected_frame_count(session, b, vid)
+        out[vid] = n if n else int(get_video(session, vid).frame_count)
     return out
 
 
@@ -108,16 +98,15 @@ def assign_videos(
         raise SampleError("name at least one resident: --residents ana,ben")
     users = {n: get_user(session, n) for n in names}
     frames = picked_video_frames(session, batch)
-    video_names = {vid: session.get(Video, vid).name for vid in frames}
-    active = list(session.scalars(select(Assignment).where(Assignment.active.is_(True))))
-    user_names = {u.id: u.name for u in session.scalars(select(User))}
+    video_names = {vid: get_video(session, vid).name for vid in frames}
+    active = assignments.active_assignments(session)
     result = AssignResult(lane=lane, frames={video_names[v]: n for v, n in frames.items()})
     forbidden: dict[str, set[str]] = {}
     start: dict[str, int] = {}
     for a in active:
         if a.video_id not in frames:
             continue
-        vname, uname = video_names[a.video_id], user_names.get(a.user_id, "?")
+        vname, uname = video_names[a.video_id], user_name(session, a.user_id) or "?"
         if a.lane == lane:
             result.kept[vname] = uname
             start[uname] = start.get(uname, 0) + frames[a.video_id]
@@ -130,27 +119,16 @@ def assign_videos(
         raise SampleError(str(exc)) from None
     by_name = {name: vid for vid, name in video_names.items()}
     for vname, uname in plan.items():
-        _activate(session, video_id=by_name[vname], user_id=users[uname].id, lane=lane)
+        assignments.activate(session, video_id=by_name[vname], user_id=users[uname].id, lane=lane)
         result.new[vname] = uname
-    session.flush()
     return result
-
-
-def _activate(session: Session, *, video_id: int, user_id: int, lane: int) -> None:
-    row = session.scalar(
-        select(Assignment).where(Assignment.video_id == video_id, Assignment.user_id == user_id)
-    )
-    if row is None:
-        session.add(Assignment(video_id=video_id, user_id=user_id, lane=lane, active=True))
-    else:
-        row.lane, row.active = lane, True
 
 
 def reassign_video(session: Session, video: str, to_user: str, *, lane: int = 0) -> tuple[str | None, str]:
     """Move ``video``'s active assignment in ``lane`` to ``to_user``; returns (old, new) names."""
     v = get_video(session, video)
     user = get_user(session, to_user)
-    rows = list(session.scalars(select(Assignment).where(Assignment.video_id == v.id, Assignment.active.is_(True))))
+    rows = assignments.active_assignments(session, v.id)
     other_lane = [a for a in rows if a.user_id == user.id and a.lane != lane]
     if other_lane:
         raise SampleError(
@@ -160,8 +138,7 @@ def reassign_video(session: Session, video: str, to_user: str, *, lane: int = 0)
     old = None
     for a in rows:
         if a.lane == lane and a.user_id != user.id:
-            old = session.get(User, a.user_id).name
-            a.active = False
-    _activate(session, video_id=v.id, user_id=user.id, lane=lane)
-    session.flush()
+            old = user_name(session, a.user_id)
+            assignments.deactivate(session, a)
+    assignments.activate(session, video_id=v.id, user_id=user.id, lane=lane)
     return old, user.name

@@ -315,6 +315,37 @@ def run_sample(store: Store, options: SampleOptions, *, dry_run: bool = False, p
     return store.write(work)
 
 
+def latest_decisions(session: Session, batch: str | None = None) -> dict[int, SamplingDecision]:
+    """``video_id -> its latest sampling decision`` (of ``batch``, when given)."""
+    q = select(SamplingDecision).order_by(SamplingDecision.id)
+    if batch is not None:
+        q = q.where(SamplingDecision.batch == batch)
+    return {d.video_id: d for d in session.scalars(q)}
+
+
+def picked_video_ids(session: Session) -> set[int]:
+    """Videos whose latest sampling decision picked them (one query)."""
+    latest = (
+        select(SamplingDecision.video_id, func.max(SamplingDecision.id).label("last"))
+        .group_by(SamplingDecision.video_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(SamplingDecision.video_id).join(latest, SamplingDecision.id == latest.c.last)
+        .where(SamplingDecision.picked.is_(True))
+    ).all()
+    return {int(r[0]) for r in rows}
+
+
+def selected_frame_count(session: Session, batch: str, video_id: int) -> int:
+    """Frames of ``video_id`` that sampling batch ``batch`` selected."""
+    return int(session.scalar(
+        select(func.count()).select_from(FrameSelection)
+        .join(Frame, Frame.id == FrameSelection.frame_id)
+        .where(FrameSelection.batch == batch, Frame.video_id == video_id)
+    ) or 0)
+
+
 def latest_batch(session: Session) -> str | None:
     """The most recent sampling batch (by decision id), or ``None``."""
     return session.scalar(select(SamplingDecision.batch).order_by(SamplingDecision.id.desc()).limit(1))

@@ -109,6 +109,15 @@ def renew(store: Store, claim_id: int, worker: str, ttl_s: float = DEFAULT_TTL_S
     return store.write(go)
 
 
+def release(store: Store, claim_id: int, worker: str) -> None:
+    """Reopen a claim this worker holds (it stopped before finishing the video)."""
+    def go(session: Session) -> None:
+        row = session.get(WorkClaim, claim_id)
+        if row is not None and row.worker == worker and row.status == "claimed":
+            row.status, row.worker, row.expires_at = "open", None, None
+    store.write(go)
+
+
 def finish(store: Store, claim_id: int, worker: str) -> None:
     def go(session: Session) -> None:
         row = session.get(WorkClaim, claim_id, with_for_update=True)

@@ -23,6 +23,10 @@ T = TypeVar("T")
 
 DEFAULT_DB_URL = "sqlite:///labeltool.db"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+# PostgreSQL advisory-lock keys (one home, so two users of a lock can never disagree on it).
+# SQLite needs none: its write transactions (BEGIN IMMEDIATE) already run one at a time.
+MIGRATION_LOCK = 7860001  # processes opening a store at once migrate it one at a time
+RUN_OPEN_LOCK = 7860002   # proposer workers opening the same run at once share one Run row
 
 
 class StoreError(RuntimeError):
@@ -109,9 +113,16 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
         conn.info["write"] = True  # SQLite: BEGIN IMMEDIATE, so concurrent openers queue
         with conn.begin():
             if conn.dialect.name == "postgresql":
-                conn.execute(text("SELECT pg_advisory_xact_lock(7860001)"))
+                conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK})
             cfg.attributes["connection"] = conn
             command.upgrade(cfg, revision)
+
+
+def advisory_lock(session: Session, key: int) -> None:
+    """Hold PostgreSQL's transaction-scoped advisory lock ``key`` until the transaction ends
+    (a no-op on SQLite, whose write transactions are serialised already)."""
+    if session.get_bind().dialect.name == "postgresql":
+        session.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": key})
 
 
 def current_revision(engine: Engine) -> str | None:

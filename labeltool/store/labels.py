@@ -20,9 +20,10 @@ from typing import Any
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from labeltool.record import LabelRecord, LabelStatus
+from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store.db import StoreError
 from labeltool.store.models import Frame, Label, Proposal, Revision, User, utcnow
+from labeltool.store.users import user_name
 
 
 class EditConflict(StoreError):
@@ -91,10 +92,7 @@ def _check_frame_size(session: Session, frame_id: int, record: LabelRecord) -> F
 
 
 def _author_name(session: Session, user_id: int | None) -> str | None:
-    if user_id is None:
-        return None
-    user = session.get(User, user_id)
-    return user.name if user else None
+    return user_name(session, user_id)
 
 
 def get_label_row(session: Session, frame_id: int, tool: str, lane: int = 0) -> Label | None:
@@ -108,6 +106,37 @@ def get_label(session: Session, frame_id: int, tool: str, lane: int = 0) -> Labe
     if row is None:
         return None
     return record_from_row(row, author=_author_name(session, row.author_id), frame=session.get(Frame, frame_id))
+
+
+def labels_of_frame(
+    session: Session, frame: Frame, lane: int = 0, tools: Iterable[str] = TOOLS
+) -> dict[str, LabelRecord]:
+    """The frame's current labels in ``lane`` by tool, with author names (one query)."""
+    rows = session.execute(
+        select(Label, User.name).outerjoin(User, User.id == Label.author_id)
+        .where(Label.frame_id == frame.id, Label.lane == lane, Label.tool.in_(list(tools)))
+    ).all()
+    return {row.tool: record_from_row(row, author=name, frame=frame) for row, name in rows}
+
+
+def labels_of_video(
+    session: Session, video_id: int, *, lane: int = 0, statuses: Iterable[LabelStatus] | None = None
+) -> list[LabelRecord]:
+    """The video's current labels in ``lane`` (only these statuses, when given), by frame and tool.
+
+    Records carry ``frame_id``, ``video_id``, ``frame_index`` and the author's name. Curated
+    training data is ``labels_of_video(s, vid, statuses=LabelStatus.EXPORTABLE)``.
+    """
+    q = (
+        select(Label, Frame, User.name)
+        .join(Frame, Frame.id == Label.frame_id)
+        .outerjoin(User, User.id == Label.author_id)
+        .where(Frame.video_id == video_id, Label.lane == lane)
+        .order_by(Frame.index, Label.tool)
+    )
+    if statuses is not None:
+        q = q.where(Label.status.in_(LabelStatus.values(statuses)))
+    return [record_from_row(row, author=name, frame=frame) for row, frame, name in session.execute(q)]
 
 
 def labels_for_frames(

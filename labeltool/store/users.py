@@ -1,4 +1,6 @@
-"""Users, roles and password hashing (scrypt, a standard memory-hard KDF from hashlib)."""
+"""Users, roles and password hashing (scrypt, a standard memory-hard KDF from hashlib), log-in
+attempts and sessions (the rules around them, rate limits and expiry, are in
+:mod:`labeltool.curate.login`)."""
 
 from __future__ import annotations
 
@@ -7,12 +9,13 @@ import hashlib
 import hmac
 import secrets
 import unicodedata
+from datetime import datetime
 
-from sqlalchemy import select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from labeltool.store.db import StoreError
-from labeltool.store.models import ROLES, User
+from labeltool.store.models import ROLES, AuthSession, LoginAttempt, User
 
 _SCRYPT_N, _SCRYPT_R, _SCRYPT_P = 2**14, 8, 1
 MIN_PASSWORD_LENGTH = 8
@@ -100,3 +103,59 @@ def authenticate(session: Session, name: str, password: str) -> User | None:
         hash_password(password)  # spend the same time as a real check
         return None
     return user if verify_password(password, user.password_hash) else None
+
+
+def list_users(session: Session) -> list[User]:
+    """Every user, by name."""
+    return list(session.scalars(select(User).order_by(User.name)))
+
+
+def user_name(session: Session, user_id: int | None) -> str | None:
+    """The name of a user id (``None`` for no id or a deleted user)."""
+    user = session.get(User, user_id) if user_id is not None else None
+    return user.name if user else None
+
+
+# -- log-in attempts and sessions (the policy around them is labeltool.curate.login) -------------
+def last_successful_login(session: Session, name: str) -> datetime | None:
+    return session.scalar(
+        select(func.max(LoginAttempt.created_at)).where(LoginAttempt.user_name == name, LoginAttempt.ok.is_(True))
+    )
+
+
+def failed_logins_since(session: Session, name: str, since: datetime) -> tuple[int, datetime | None]:
+    """``(count, time of the first)`` of failed log-ins for ``name`` after ``since``."""
+    count, first = session.execute(
+        select(func.count(), func.min(LoginAttempt.created_at)).where(
+            LoginAttempt.user_name == name, LoginAttempt.ok.is_(False), LoginAttempt.created_at > since
+        )
+    ).one()
+    return int(count or 0), first
+
+
+def record_login(
+    session: Session, name: str, user: User | None, *, token_sha256: str, now: datetime, expires_at: datetime
+) -> None:
+    """One log-in attempt, and the session it opens when ``user`` is the authenticated user."""
+    session.add(LoginAttempt(user_name=name, ok=user is not None, created_at=now))
+    if user is not None:
+        session.add(AuthSession(token_sha256=token_sha256, user_id=user.id, created_at=now, expires_at=expires_at))
+
+
+def session_user(session: Session, token_sha256: str, now: datetime) -> tuple[int, str, str] | None:
+    """``(id, name, role)`` of the active user of an unexpired, unrevoked session, else ``None``."""
+    row = session.execute(
+        select(User.id, User.name, User.role)
+        .join(AuthSession, AuthSession.user_id == User.id)
+        .where(
+            AuthSession.token_sha256 == token_sha256,
+            AuthSession.revoked.is_(False),
+            AuthSession.expires_at > now,
+            User.active.is_(True),
+        )
+    ).first()
+    return (int(row[0]), row[1], row[2]) if row else None
+
+
+def revoke_session(session: Session, token_sha256: str) -> None:
+    session.execute(update(AuthSession).where(AuthSession.token_sha256 == token_sha256).values(revoked=True))

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, joinedload
 
 from labeltool.store.db import StoreError
 from labeltool.store.models import Frame, FrameImage, Kinematics, Label, Video
@@ -130,11 +131,45 @@ def get_frame(session: Session, video_id: int, index: int) -> Frame:
     return frame
 
 
+def frame_with_video(session: Session, video_id: int, index: int) -> Frame:
+    """:func:`get_frame` with its video loaded in the same query."""
+    frame = session.scalar(
+        select(Frame).options(joinedload(Frame.video)).where(Frame.video_id == video_id, Frame.index == index)
+    )
+    return frame if frame is not None else get_frame(session, video_id, index)  # raises the clear error
+
+
+def frame_ids_at(session: Session, video_id: int, indices: Sequence[int]) -> list[int]:
+    """Ids of the video's frames at these stored indices (those that exist)."""
+    return [int(f) for f in session.scalars(
+        select(Frame.id).where(Frame.video_id == video_id, Frame.index.in_(list(indices))))]
+
+
+def frames_between(session: Session, video_id: int, first: int, last: int) -> list[Frame]:
+    """The video's frames with ``first <= index <= last``, in order."""
+    return list(session.scalars(
+        select(Frame).where(Frame.video_id == video_id, Frame.index >= first, Frame.index <= last)
+        .order_by(Frame.index)))
+
+
+def frame_rows(session: Session, video_id: int) -> list[tuple[int, int, int]]:
+    """``(frame_id, index, source_index)`` of every frame of the video, in order (no pixels)."""
+    rows = session.execute(
+        select(Frame.id, Frame.index, Frame.source_index).where(Frame.video_id == video_id).order_by(Frame.index))
+    return [(int(a), int(b), int(c)) for a, b, c in rows]
+
+
 def frame_jpeg(session: Session, frame_id: int) -> bytes:
     jpeg = session.scalar(select(FrameImage.jpeg).where(FrameImage.frame_id == frame_id))
     if jpeg is None:
         raise StoreError(f"frame {frame_id} has no stored image")
     return jpeg
+
+
+def frame_jpegs(session: Session, frame_ids: list[int]) -> dict[int, bytes]:
+    """``frame_id -> JPEG bytes`` of the stored frame images (one query)."""
+    rows = session.execute(select(FrameImage.frame_id, FrameImage.jpeg).where(FrameImage.frame_id.in_(list(frame_ids))))
+    return {int(fid): jpeg for fid, jpeg in rows}
 
 
 def decode_jpeg_rgb(jpeg: bytes) -> np.ndarray:

@@ -16,12 +16,15 @@ Rules:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
-from sqlalchemy import select
 
 from labeltool.store import Store
-from labeltool.store.models import Frame, Video
-from labeltool.store.videos import kinematics_for_video, list_videos
+from labeltool.store.videos import frame_rows, kinematics_for_video, list_videos
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Video
 from labeltool.track3d.camera import Intrinsics, intrinsics_from_video_json, parse_intrinsics
 from labeltool.track3d.errors import EvaluationError
 
@@ -80,11 +83,7 @@ def load_videos(
     out: list[VideoData] = []
     no_kin: list[str] = []
     for video in _select_videos(store, names, split):
-        rows = store.read(
-            lambda s, vid=video.id: s.execute(
-                select(Frame.id, Frame.index, Frame.source_index).where(Frame.video_id == vid).order_by(Frame.index)
-            ).all()
-        )
+        rows = store.read(lambda s, vid=video.id: frame_rows(s, vid))
         kin_idx, kin_xyz = store.read(lambda s, vid=video.id: kinematics_for_video(s, vid))
         if kin_idx.size == 0:
             no_kin.append(video.name)

@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
 
 from labeltool.masks import rle_to_mask
 from labeltool.record import TOOLS, LabelStatus
 from labeltool.store import Store
-from labeltool.store.models import Frame, Label, Proposal, Run
+from labeltool.store.labels import labels_of_video
+from labeltool.store.runs import get_run, run_ids, run_proposals
 from labeltool.track3d.data import VideoData, gt_tips_for
 from labeltool.track3d.errors import EvaluationError
 
@@ -74,9 +74,9 @@ def parse_source(spec: str, store: Store, *, has_gt: bool) -> LabelSource:
             run_id = int(text[4:])
         except ValueError:
             raise EvaluationError(f"--labels {spec!r}: the run id must be a number, e.g. run:3") from None
-        run = store.read(lambda s: s.get(Run, run_id))
+        run = store.read(lambda s: get_run(s, run_id))
         if run is None:
-            ids = store.read(lambda s: list(s.scalars(select(Run.id).order_by(Run.id))))
+            ids = store.read(run_ids)
             known = f"runs in the store: {', '.join(map(str, ids))}" if ids else "the store has no runs yet"
             raise EvaluationError(f"--labels {spec}: no run {run_id}; {known}")
         return LabelSource(text, "run", run_id=run_id, title=f"run {run_id} ({run.proposer})")
@@ -105,27 +105,12 @@ def load_tips(store: Store, source: LabelSource, video: VideoData, gt=None) -> T
                       mask=lambda src=src, k=k: _gt_mask(truth, src, k, video.size_wh))
         return tips
     if source.kind == "accepted":
-        statuses = LabelStatus.values(LabelStatus.HUMAN_MASK)
-        rows = store.read(lambda s: s.execute(
-            select(Label.frame_id, Label.tool, Label.status, Label.visible, Label.tip_x, Label.tip_y,
-                   Label.rle_counts, Label.height, Label.width)
-            .join(Frame, Frame.id == Label.frame_id)
-            .where(Frame.video_id == video.video_id, Label.lane == 0, Label.status.in_(statuses))
-        ).all())
-        for fid, tool, status, visible, tx, ty, counts, h, w in rows:
-            tip = (tx, ty) if tx is not None and ty is not None else None
-            _fill(tips, pos[int(fid)], TOOLS.index(tool), visible=bool(visible) and status != "absent",
-                  tip=tip, mask={"size": [h, w], "counts": counts})
-        return tips
-    rows = store.read(lambda s: s.execute(
-        select(Proposal.frame_id, Proposal.tool, Proposal.payload)
-        .join(Frame, Frame.id == Proposal.frame_id)
-        .where(Frame.video_id == video.video_id, Proposal.run_id == source.run_id)
-    ).all())
-    for fid, tool, payload in rows:
-        tip = payload.get("tip_xy")
-        _fill(tips, pos[int(fid)], TOOLS.index(tool), visible=bool(payload.get("visible", True)),
-              tip=tuple(tip) if tip is not None else None, mask=payload.get("rle"))
+        records = store.read(lambda s: labels_of_video(s, video.video_id, lane=0, statuses=LabelStatus.HUMAN_MASK))
+    else:
+        records = store.read(lambda s: run_proposals(s, source.run_id, video.video_id))
+    for rec in records:  # a person's "absent" predicts the tool occluded, whatever its visibility says
+        _fill(tips, pos[int(rec.frame_id)], TOOLS.index(rec.tool),
+              visible=rec.visible and rec.status is not LabelStatus.ABSENT, tip=rec.tip_xy, mask=rec.rle)
     return tips
 
 

@@ -9,7 +9,7 @@ from labeltool.ingest.video import encode_jpeg
 from labeltool.record import LabelRecord
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
-from labeltool.store.loadtest import make_targets, run_editors
+from bench.loadtest import make_targets, run_editors
 from labeltool.store.models import Revision, Run
 from labeltool.store.users import add_user
 from labeltool.store.videos import NewFrame, NewVideo, insert_video

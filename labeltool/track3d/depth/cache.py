@@ -1,6 +1,6 @@
 """Depth maps through the store's ``depth_cache`` table: computed once per (frame, backend).
 
-Maps are stored as float16, row-major, at ``backend.cache_scale`` of the frame size
+Maps are stored (:mod:`labeltool.track3d.service`) as float16, row-major, at ``backend.cache_scale`` of the frame size
 (model backends: half size, 320x240 for 640x480 frames, 154 KB a frame) and resized back
 (bilinear) when read. A backend with ``cacheable = False`` (the synthetic ground truth) is
 recomputed instead. :func:`iter_depth_maps` yields maps frame by frame, so memory stays
@@ -13,13 +13,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
-from sqlalchemy import delete, select
-from sqlalchemy.orm import Session
 from tqdm import tqdm
 
 from labeltool.store import Store
-from labeltool.store.models import DepthCache
 from labeltool.store.videos import frame_rgb
+from labeltool.track3d import service
 from labeltool.track3d.depth.base import DepthBackend, FrameRef
 
 CHUNK_FRAMES = 32
@@ -48,28 +46,6 @@ def decode_map(height: int, width: int, blob: bytes, size_wh: tuple[int, int]) -
     return d
 
 
-def load_cached(session: Session, frame_ids: list[int], key: str) -> dict[int, tuple[int, int, bytes]]:
-    rows = session.execute(
-        select(DepthCache.frame_id, DepthCache.height, DepthCache.width, DepthCache.depth_f16)
-        .where(DepthCache.backend == key, DepthCache.frame_id.in_(frame_ids))
-    ).all()
-    return {r[0]: (r[1], r[2], r[3]) for r in rows}
-
-
-def save_cached(session: Session, key: str, items: list[tuple[int, tuple[int, int, bytes]]]) -> None:
-    ids = [fid for fid, _ in items]
-    session.execute(delete(DepthCache).where(DepthCache.backend == key, DepthCache.frame_id.in_(ids)))
-    session.add_all(
-        DepthCache(frame_id=fid, backend=key, height=h, width=w, depth_f16=blob) for fid, (h, w, blob) in items
-    )
-
-
-def cached_frame_count(store: Store, key: str) -> int:
-    from sqlalchemy import func
-
-    return int(store.read(lambda s: s.scalar(select(func.count()).select_from(DepthCache).where(DepthCache.backend == key))) or 0)
-
-
 def iter_depth_maps(
     store: Store, backend: DepthBackend, frames: list[FrameRef], *, recompute: bool = False,
     progress: bool = False, stats: dict[str, int] | None = None,
@@ -86,7 +62,7 @@ def iter_depth_maps(
         for start in range(0, len(frames), CHUNK_FRAMES):
             chunk = frames[start:start + CHUNK_FRAMES]
             cached = {} if (recompute or not backend.cacheable) else store.read(
-                lambda s: load_cached(s, [f.frame_id for f in chunk], backend.cache_key)
+                lambda s: service.load_cached(s, [f.frame_id for f in chunk], backend.cache_key)
             )
             missing = [f for f in chunk if f.frame_id not in cached]
             fresh: dict[int, np.ndarray] = {}
@@ -101,7 +77,7 @@ def iter_depth_maps(
                 bar.update(len(batch))
             if fresh and backend.cacheable:
                 encoded = [(fid, encode_map(d, backend.cache_scale)) for fid, d in fresh.items()]
-                store.write(lambda s: save_cached(s, backend.cache_key, encoded))
+                store.write(lambda s: service.save_cached(s, backend.cache_key, encoded))
                 # Read back through the same encoding, so a first and a cached run agree exactly.
                 fresh = {fid: decode_map(h, w, blob, _size(chunk, fid)) for fid, (h, w, blob) in encoded}
             stats["computed"] += len(fresh)
