@@ -99,14 +99,15 @@ def select_tool_boxes(
     result = ToolBoxes(boxes={"left": None, "right": None})
     boxes: list[Box] = []
     for raw in boxes_xyxy:
-        b = tuple(float(v) for v in raw)
+        x0, y0, x1, y1 = (float(v) for v in raw)
+        b = (x0, y0, x1, y1)
         frac = box_area(b) / frame_area
         if frac < rules.min_area_frac:
             result.drop("too_small")
         elif frac > rules.max_area_frac:
             result.drop("too_large")
         else:
-            boxes.append(b)  # type: ignore[arg-type]
+            boxes.append(b)
     merged = [b for b in boxes if _is_merge(b, boxes, rules)]
     result.drop("merged", len(merged))
     boxes = [b for b in boxes if b not in merged]

@@ -1,8 +1,10 @@
 """The Gradio Blocks of the correction UI: layout and event wiring, nothing else.
 
 Every event calls a :class:`~labeltool.ui.handlers.UiHandlers` method, which resolves the
-user from the session cookie and returns a :class:`~labeltool.ui.handlers.Screen`; this
-module only maps screens onto components. Keyboard shortcuts and styling come from
+user from the session cookie and returns a :class:`~labeltool.ui.screen.Screen`; this
+module only maps screens onto components. It is also the Gradio boundary of the page state:
+the ``gr.State`` values hold plain dicts, converted to the typed :mod:`labeltool.ui.state`
+dataclasses before a handler runs and back after it (:func:`build_blocks`'s ``wire``). Keyboard shortcuts and styling come from
 ``static/shortcuts.js`` and ``static/labeltool.css``, read when the app is built.
 """
 
@@ -16,7 +18,9 @@ from typing import Any
 from labeltool.record import TOOLS
 from labeltool.store import Store
 from labeltool.ui import views
-from labeltool.ui.handlers import POINT_MODES, Screen, UiConfig, UiHandlers
+from labeltool.ui.handlers import POINT_MODES, UiConfig, UiHandlers
+from labeltool.ui.screen import Screen
+from labeltool.ui.state import EditorState, PageState, points_from_value
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 EVENT_OPTS: dict[str, Any] = {"show_progress": "hidden", "queue": False}
@@ -74,7 +78,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
     with gr.Blocks(title=h.config.title, analytics_enabled=False, fill_width=True, delete_cache=(1800, 3600)) as blocks:
         view_st = gr.State(None)
         points_st = gr.State([])
-        editor_st = gr.State({"active": False, "entries": []})
+        editor_st = gr.State(EditorState().to_value())
         with gr.Row(elem_classes="lt-topbar"):
             html('<div class="lt-brand"><span class="lt-logo">◆</span> labeltool <span>tooltip correction</span></div>')
             user_html = html(elem_id="lt-user")
@@ -149,6 +153,9 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
         comps = {"overview": overview, "header": header, "status": status, "view": view_st, "points": points_st,
                  "queue": queue, "progress": progress, "meta": meta, "editor": editor, "editor_state": editor_st,
                  "videos": videos, "user": user_html, "dashboard": dash_tab}
+        # The Gradio boundary: what the gr.State components hold, as the handlers' typed state.
+        typed = {id(view_st): PageState.from_value, id(editor_st): EditorState.from_value,
+                 id(points_st): points_from_value}
 
         def wire(trigger: Any, fn: Callable[..., Screen], inputs: list, outs: tuple[str, ...], *,
                  with_event: bool = False, name: str | None = None, then_queue: bool = False,
@@ -160,26 +167,29 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             """
             name = name or getattr(fn, "__name__", "event")
             order = [n for n in names if n in outs]
+            convert = [typed.get(id(c)) for c in inputs]
 
             def _call(*args: Any) -> tuple:
                 t0 = time.perf_counter()
                 session = getattr(args[-1], "session_hash", None)
                 ticket = h.order.begin(session, navigates=navigates)
                 try:
-                    screen = fn(*args)
+                    values = [c(a) if c else a for c, a in zip(convert, args)] + list(args[len(convert):])
+                    screen = fn(*values)
                     if h.order.superseded(session, ticket):
                         screen = screen.status_only()
                     return screen.as_tuple(order)
                 finally:
                     h.timings.append((name, time.perf_counter() - t0))
 
-            _call.__signature__, _call.__annotations__ = _signature(len(inputs), with_event)  # type: ignore[attr-defined]
+            # Gradio reads the signature to inject the request (and the click's SelectData).
+            _call.__dict__["__signature__"], _call.__annotations__ = _signature(len(inputs), with_event)
             dep = trigger(_call, inputs=inputs, outputs=[comps[n] for n in order], **{**EVENT_OPTS, **opts})
             if then_queue:  # the queue table follows, after the answer to the click is on screen
                 dep.then(queue_refresh, inputs=[view_st], outputs=[queue, progress], **EVENT_OPTS)
 
         def queue_refresh(state: Any, request: Any) -> tuple:
-            return h.on_queue(state, request).as_tuple(["queue", "progress"])
+            return h.on_queue(PageState.from_value(state), request).as_tuple(["queue", "progress"])
 
         queue_refresh.__annotations__ = {"request": gr.Request}  # resolved here, not from a string
 

@@ -1,17 +1,35 @@
-"""What a handler hands back to the page (:class:`Screen`), the UI's server options, and the
-small page-state helpers the handlers share (pure, apart from writing images into Gradio's
-file cache)."""
+"""What a handler hands back to the page (:class:`Screen`), the named ways to build one, and the
+guard that keeps a late answer from redrawing an older frame (:class:`EventOrder`).
+
+Each builder says which parts of the page an answer changes; everything else stays as it is
+in the browser (``gr.skip()``):
+
+- :func:`status_screen` — only the status line (refused input, a storage fault, a nudge);
+- :func:`light_screen` — a status change: header, status and page state, no pixels;
+- :func:`frame_screen` — the frame redrawn: image, header, status, page state, points, and
+  the paint editor as :class:`Paint` says;
+- :func:`open_screen` — a frame opened from the video picker: :func:`frame_screen` plus the
+  queue, the progress bar and the video's metadata;
+- :func:`queue_screen` — the queue table and progress bar (the refresh after every edit).
+
+Images are encoded with OpenCV straight into Gradio's file cache (a path, not pixels, goes
+to the browser).
+"""
 
 from __future__ import annotations
 
+import enum
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, fields
 from typing import Any
 
 from labeltool.curate.frames import FrameView
-from labeltool.store import StoreError
-from labeltool.ui.render import encode_jpeg, encode_png
+from labeltool.curate.queue import FrameItem
+from labeltool.record import LabelRecord
+from labeltool.ui import views
+from labeltool.ui.render import encode_jpeg, encode_png, image_signature
+from labeltool.ui.state import EditorEntry, EditorState, PageState, Points
 
 
 @dataclass
@@ -21,13 +39,13 @@ class Screen:
     overview: Any = None
     header: Any = None
     status: Any = None
-    view: Any = None
-    points: Any = None
+    view: PageState | None = None
+    points: Points | None = None
     queue: Any = None
     progress: Any = None
     meta: Any = None
     editor: Any = None
-    editor_state: Any = None
+    editor_state: EditorState | None = None
     videos: Any = None
     user: Any = None
     dashboard: Any = None
@@ -36,66 +54,89 @@ class Screen:
     def names(cls) -> list[str]:
         return [f.name for f in fields(cls)]
 
-    def status_only(self) -> "Screen":
+    def status_only(self) -> Screen:
         """The same answer without anything that redraws the frame (for a superseded event)."""
         return Screen(status=self.status)
 
     def as_tuple(self, names: list[str]) -> tuple:
+        """The values for Gradio, in ``names`` order: page state back to plain dicts, skips for ``None``."""
         import gradio as gr
 
-        return tuple(gr.skip() if getattr(self, n) is None else getattr(self, n) for n in names)
+        out = []
+        for n in names:
+            value = getattr(self, n)
+            if isinstance(value, (PageState, EditorState)):
+                value = value.to_value()
+            out.append(gr.skip() if value is None else value)
+        return tuple(out)
 
 
-@dataclass
-class UiConfig:
-    """Server-side options of the correction UI."""
+class Paint(enum.Enum):
+    """What a frame redraw does to the paint editor."""
 
-    sam2: str | None = None     # SAM 2 hub id or save_pretrained folder; None = weight-free
-    device: str = "auto"
-    title: str = "labeltool · correction"
-
-
-def state_view(view: FrameView) -> dict[str, Any]:
-    return {
-        "video_id": view.video_id, "frame_index": view.frame_index, "frame_id": view.frame_id,
-        "frame_count": view.frame_count, "versions": view.versions, "lane": view.lane,
-        "video_name": view.video_name, "timestamp_s": view.timestamp_s, "source_index": view.source_index,
-    }
+    FOLLOW = "follow"  # redraw it when the Paint tab is open (EditorState.active)
+    REDRAW = "redraw"  # redraw it: the Paint tab was just opened
+    KEEP = "keep"      # leave it: it holds the stroke just made, or only the points changed
 
 
-def light_view(state: dict, records: dict) -> FrameView:
-    """The frame's header data after a status change, without reading pixels or the store."""
-    return FrameView(
-        video_id=state["video_id"], video_name=state["video_name"], frame_id=state["frame_id"],
-        frame_index=state["frame_index"], frame_count=state["frame_count"], timestamp_s=state["timestamp_s"],
-        source_index=state["source_index"], lane=state["lane"], meta={}, rgb=None, labels=dict(records),  # type: ignore[arg-type]
+def status_screen(message: str, kind: str = "ok", warnings: list[str] | None = None) -> Screen:
+    return Screen(status=views.status_html(message, kind, warnings))
+
+
+def light_screen(page: PageState, labels: dict[str, LabelRecord], *, message: str = "",
+                 warnings: list[str] | None = None) -> Screen:
+    """After a status change: the header (chips, versions) and page state; the pixels stay."""
+    page = page.with_labels(labels)
+    return Screen(header=views.frame_header(page, labels), status=views.status_html(message, "ok", warnings),
+                  view=page)
+
+
+def frame_screen(
+    view: FrameView, tool: str, editor: EditorState, *, message: str = "", kind: str = "ok",
+    warnings: list[str] | None = None, points: Points | None = None, paint: Paint = Paint.FOLLOW,
+) -> Screen:
+    """The frame redrawn with both tools' labels (and the editor, as ``paint`` says)."""
+    page = PageState.of(view)
+    points = list(points or [])
+    screen = Screen(
+        overview=cache_jpeg(views.overview_image(view, tool, points), "frame.jpeg"),
+        header=views.frame_header(page, view.labels), status=views.status_html(message, kind, warnings),
+        view=page, points=points,
     )
+    if paint is Paint.REDRAW or (paint is Paint.FOLLOW and editor.active):
+        value = views.editor_value(view, tool)
+        entry = EditorEntry(sig=image_signature(value["background"]), video_id=view.video_id,
+                            frame_index=view.frame_index, frame_id=view.frame_id, tool=tool,
+                            version=view.labels[tool].version)
+        screen.editor = {"background": cache_png(value["background"], "frame.png"),
+                         "layers": [cache_png(value["layers"][0], "mask.png")], "composite": None}
+        screen.editor_state = editor.remember(entry)
+    return screen
 
 
-def need_view(state: dict | None) -> dict:
-    if not state or "video_id" not in state:
-        raise StoreError("no frame is open: pick a video from the queue first")
-    return state
+def open_screen(view: FrameView, tool: str, editor: EditorState, items: list[FrameItem], *,
+                message: str = "") -> Screen:
+    """A frame opened from the picker: the frame, the queue, the progress bar, the video's metadata."""
+    screen = frame_screen(view, tool, editor, message=message)
+    screen.queue, screen.progress = views.queue_html(items), views.progress_html(items)
+    screen.meta = views.meta_html(view)
+    return screen
 
 
-def editor_state_of(editor_state: dict | None) -> dict:
-    return dict(editor_state or {"active": False, "entries": []})
+def queue_screen(items: list[FrameItem]) -> Screen:
+    return Screen(queue=views.queue_html(items), progress=views.progress_html(items))
 
 
-def edit_target(pending: dict) -> tuple:
-    return (pending.get("kind"), pending.get("video_id"), pending.get("frame_index"), pending.get("tool"))
-
-
-def cache_jpeg(img: Any, name: str) -> str:
-    """The overview frame as a JPEG file in Gradio's cache (OpenCV encodes it in ~2 ms)."""
+def cache_jpeg(rgb: Any, name: str) -> str:
+    """An RGB image as a JPEG file in Gradio's cache (OpenCV encodes it in ~2 ms); returns the path."""
     from gradio.processing_utils import save_bytes_to_cache
     from gradio.utils import get_upload_folder
 
-    return save_bytes_to_cache(encode_jpeg(img), name, get_upload_folder())
+    return save_bytes_to_cache(encode_jpeg(rgb), name, get_upload_folder())
 
 
 def cache_png(img: Any, name: str) -> str:
-    """Encode with OpenCV (fast, lossless) straight into Gradio's file cache; returns the path."""
+    """An RGB or RGBA image as a PNG file (fast, lossless) in Gradio's cache; returns the path."""
     from gradio.processing_utils import save_bytes_to_cache
     from gradio.utils import get_upload_folder
 

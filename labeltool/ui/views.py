@@ -1,4 +1,4 @@
-"""HTML fragments and images of the correction screen (pure functions of a FrameView)."""
+"""HTML fragments and images of the correction screen (pure functions of a FrameView, page state, items)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
+from labeltool.ui.state import PageState
 
 QUEUE_ROWS = 12
 QUEUE_HEADERS = ["frame", "L", "R", "priority"]
@@ -62,15 +63,17 @@ def _chip(tool: str, rec: LabelRecord) -> str:
     )
 
 
-def frame_header(view: FrameView) -> str:
+def frame_header(page: PageState, labels: dict[str, LabelRecord]) -> str:
+    """Video, frame number, time, source frame, lane, and a chip per tool's label."""
     return (
         '<div class="lt-frame-head">'
-        f'<span class="lt-video">{esc(view.video_name)}</span>'
-        f'<span class="lt-frameno" id="lt-frameno" data-frame="{view.frame_index}">frame {view.frame_index} / {view.frame_count - 1}</span>'
-        f'<span class="lt-time">{view.timestamp_s:.2f} s</span>'
-        f'<span class="lt-native">source frame {view.source_index}</span>'
-        + (f'<span class="lt-lane">lane {view.lane}</span>' if view.lane else "")
-        + '</div><div class="lt-chips">' + "".join(_chip(t, view.labels[t]) for t in TOOLS) + "</div>"
+        f'<span class="lt-video">{esc(page.video_name)}</span>'
+        f'<span class="lt-frameno" id="lt-frameno" data-frame="{page.frame_index}">'
+        f'frame {page.frame_index} / {page.frame_count - 1}</span>'
+        f'<span class="lt-time">{page.timestamp_s:.2f} s</span>'
+        f'<span class="lt-native">source frame {page.source_index}</span>'
+        + (f'<span class="lt-lane">lane {page.lane}</span>' if page.lane else "")
+        + '</div><div class="lt-chips">' + "".join(_chip(t, labels[t]) for t in TOOLS) + "</div>"
     )
 
 

@@ -279,9 +279,11 @@ def _edited_by_eve(env: Env) -> dict[str, int]:
     return seen
 
 
-def _ui_state(env: Env) -> dict[str, Any]:
-    return {"video_id": env.video_id(), "frame_index": FRAME, "versions": env.versions("eve"),
-            "frame_id": env.frame_id()}
+def _ui_state(env: Env) -> Any:
+    from labeltool.ui.state import PageState
+
+    return PageState.from_value({"video_id": env.video_id(), "frame_index": FRAME, "versions": env.versions("eve"),
+                                 "frame_id": env.frame_id()})
 
 
 def status_callback(token: Callable[[Env], str | None]) -> Callable[[Env], tuple]:

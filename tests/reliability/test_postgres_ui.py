@@ -40,7 +40,7 @@ def correction_session(store: Store) -> dict:
     rita, eve, leo = (_req(store, name) for name in ("rita", "eve", "leo"))  # each log-in writes a session
     vid = store.read(lambda s: get_video(s, C).id)
     page_a, page_b = h._open(rita, vid, 9, "right", None), h._open(eve, vid, 9, "right", None)
-    assert page_a.view["versions"] == page_b.view["versions"] and "frame 9 / 29" in page_a.header
+    assert page_a.view.versions == page_b.view.versions and "frame 9 / 29" in page_a.header
     before = _stored(store, vid, 9, "right")
     ys, xs = np.nonzero(before.mask)
     x, y = int(xs[len(xs) // 3]), int(ys[len(ys) // 3])
@@ -50,7 +50,7 @@ def correction_session(store: Store) -> dict:
     conflict = h.on_status(page_b.view, "right", None, "accepted", eve)  # eve still shows v1
     text = html.unescape(conflict.status)
     assert "not saved: the right label was changed by rita meanwhile" in text, text
-    assert conflict.view["versions"]["right"] == before.version + 1  # the current version is shown
+    assert conflict.view.versions["right"] == before.version + 1  # the current version is shown
     undo = h.on_undo(tip.view, "right", None, rita)
     assert "undo: right tip" in undo.status and _stored(store, vid, 9, "right").tip_xy == before.tip_xy
     again = h._open(eve, vid, 9, "right", None)
@@ -126,7 +126,7 @@ def test_browser_log_in_save_conflict_undo_and_dashboard_on_postgresql(servers, 
         "() => /% done/.test(document.querySelector('#dashboard-totals')?.innerText || '')", timeout=60_000)
     totals = lead.inner_text("#dashboard-totals")
     shot(lead, "31_postgresql_dashboard")
-    assert "3 videos" in totals and "0 corrected, 1 accepted, 0 rejected" in totals, totals
+    assert "3 videos" in totals and "(0 corrected, not yet accepted), 1 accepted, 0 rejected" in totals, totals
     assert "Corrections (first proposal vs human, 1 labels): mean IoU 1.0" in totals, totals
     for page in (a, b, lead):
         page.context.close()

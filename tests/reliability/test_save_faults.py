@@ -28,6 +28,7 @@ from labeltool.store.faults import FULL, READ_ONLY, storage_fault
 from labeltool.store.models import Revision, User
 from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.render import editor_layers_to_mask
+from labeltool.ui.state import EditorState
 
 from tests.reliability.conftest import (
     ImageClick, integrity, pg_read_only, settle_overview, snapshot_changes, sqlite_fault, store_snapshot, vacuum,
@@ -83,7 +84,7 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
     h = UiHandlers(store)
     req = _req(store, "rita")
     vid = _video(store, B)
-    paint = h.on_tab(h._open(req, vid, 4, "left", None).view, "left", {"entries": []}, True, req)
+    paint = h.on_tab(h._open(req, vid, 4, "left", None).view, "left", EditorState(), True, req)
     bg, layer = _read_png(paint.editor["background"]), _read_png(paint.editor["layers"][0])
     value = {"background": bg, "layers": [_striped(layer)], "composite": None}
     before, n_rev, snap = _stored(store, vid, 4, "left"), _revisions(store), store_snapshot(store)
@@ -123,12 +124,12 @@ def test_a_refused_tip_is_kept_for_save_and_a_refused_accept_changes_nothing(fau
     x, y = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
 
     with fault():
-        tip = h.on_click(state, "right", "Set tip", [], {"active": False, "entries": []}, ImageClick(x, y), req)
+        tip = h.on_click(state, "right", "Set tip", [], EditorState(), ImageClick(x, y), req)
         acc = h.on_status(state, "right", None, "accepted", req)
         nothing = h.on_save(None, state, "right", None, req)
     tip.status, acc.status = html.unescape(tip.status), html.unescape(acc.status)
     assert MESSAGES[kind] in tip.status and f"then press Save again. Your right tip at ({x}, {y}) is kept" in tip.status
-    assert tip.editor_state["pending"]["tip_xy"] == [x, y] and tip.overview is None and tip.view is None
+    assert tip.editor_state.pending.tip_xy == (x, y) and tip.overview is None and tip.view is None
     assert MESSAGES[kind] in acc.status and "then press the same button again. Nothing was written." in acc.status
     assert "nothing waits to be saved" in nothing.status
     assert snapshot_changes(snap, store_snapshot(store)) == {}
@@ -138,8 +139,8 @@ def test_a_refused_tip_is_kept_for_save_and_a_refused_accept_changes_nothing(fau
 
     saved = h.on_save(None, state, "right", tip.editor_state, req)
     assert "right tip · saved" in saved.status, saved.status
-    assert saved.view["versions"]["right"] == before.version + 1
-    assert saved.editor_state is None or "pending" not in saved.editor_state
+    assert saved.view.versions["right"] == before.version + 1
+    assert saved.editor_state is None or saved.editor_state.pending is None
     stored = _stored(store, vid, 6, "right")
     assert stored.tip_xy == (float(x), float(y)) and stored.version == before.version + 1
     acc = h.on_status(saved.view, "right", None, "accepted", req)  # pressed again after the fault: saved

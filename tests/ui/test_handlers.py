@@ -10,6 +10,7 @@ from labeltool.store.labels import get_label
 from labeltool.store.videos import get_frame
 from labeltool.curate import login as auth
 from labeltool.ui.handlers import UiHandlers
+from labeltool.ui.state import EditorState, PageState
 
 from tests.ui.conftest import PASSWORD
 from tests.ui.test_auth import gradio_request
@@ -43,13 +44,13 @@ def test_load_lists_assigned_videos_sampled_first_and_hides_the_dashboard(ui_sto
     assert [c[1] for c in choices] == [videos["Suturing_C001"], videos[B]]  # C001 was picked by the sampler
     assert choices[0][0].startswith("★")
     assert screen.dashboard["visible"] is False
-    assert screen.view["video_id"] == videos["Suturing_C001"] and _read_png(screen.overview).shape == (480, 640, 3)
+    assert screen.view.video_id == videos["Suturing_C001"] and _read_png(screen.overview).shape == (480, 640, 3)
     assert handlers.on_load("left", None, _req(ui_store, "leo")).dashboard["visible"] is True
 
 
 def test_a_forged_state_for_someone_elses_video_shows_nothing_of_it(ui_store, handlers, videos):
-    forged = {"video_id": videos[D], "frame_index": 0, "frame_id": 1, "frame_count": 30,
-              "versions": {"left": 1, "right": 1}, "lane": 0}
+    forged = PageState.from_value({"video_id": videos[D], "frame_index": 0, "frame_id": 1, "frame_count": 30,
+                                   "versions": {"left": 1, "right": 1}, "lane": 0})
     req = _req(ui_store, "rita")
     for screen in (handlers.on_step(forged, "left", None, +1, req), handlers.on_jump(forged, "left", None, 3, req),
                    handlers.on_status(forged, "left", None, "accepted", req)):
@@ -72,7 +73,7 @@ def test_jump_and_click_refuse_bad_input_and_change_nothing(ui_store, handlers, 
     assert "outside the 640x480 frame" in out.status and out.points is None
     out = handlers.on_click(state, "left", "Set tip", [], None, Click(), req)
     assert "outside the 640x480 frame" in out.status and out.view is None
-    assert _stored(ui_store, videos[B], 3, "left").version == state["versions"]["left"]
+    assert _stored(ui_store, videos[B], 3, "left").version == state.versions["left"]
 
 
 def test_points_accumulate_and_refine_saves_a_new_mask(ui_store, handlers, videos):
@@ -109,14 +110,14 @@ def test_clear_points_redraws_only_when_there_are_points(ui_store, handlers, vid
 def test_paint_events_are_saved_to_the_frame_they_were_painted_on(ui_store, handlers, videos):
     req = _req(ui_store, "rita")
     vid = videos[B]
-    paint4 = handlers.on_tab(handlers._open(req, vid, 4, "left", None).view, "left", {"entries": []}, True, req)
+    paint4 = handlers.on_tab(handlers._open(req, vid, 4, "left", None).view, "left", EditorState(), True, req)
     bg4, layer4 = _read_png(paint4.editor["background"]), _read_png(paint4.editor["layers"][0])
     assert layer4.shape == (480, 640, 4) and (layer4[..., 3] > 0).sum() == _stored(ui_store, vid, 4, "left").area
     # the resident paints a stroke, but the event only arrives after she moved to frame 5
     layer4[300:310, 100:200] = (38, 139, 255, 255)
     est = paint4.editor_state
     moved = handlers.on_step(paint4.view, "left", est, +1, req)
-    assert moved.view["frame_index"] == 5
+    assert moved.view.frame_index == 5
     late = handlers.on_paint({"background": bg4, "layers": [layer4], "composite": None}, moved.view, "left",
                              moved.editor_state, req)
     assert "saved your stroke on frame 4" in late.status
@@ -132,7 +133,7 @@ def test_paint_events_are_saved_to_the_frame_they_were_painted_on(ui_store, hand
 def test_paint_events_that_cannot_be_matched_or_have_the_wrong_size_are_refused(ui_store, handlers, videos):
     req = _req(ui_store, "rita")
     vid = videos[B]
-    screen = handlers.on_tab(handlers._open(req, vid, 6, "left", None).view, "left", {"entries": []}, True, req)
+    screen = handlers.on_tab(handlers._open(req, vid, 6, "left", None).view, "left", EditorState(), True, req)
     bg = _read_png(screen.editor["background"])
     before = _stored(ui_store, vid, 6, "left")
     other_bg = bg.copy()
@@ -175,6 +176,6 @@ def test_click_to_refine_uses_sam2_when_configured(ui_store, videos, tiny_sam2_d
     points = [[float(xs[len(xs) // 2]), float(ys[len(ys) // 2]), 1], [5.0, 470.0, 0]]
     out = h.on_refine(state, "left", points, None, req)
     assert "mask refined (sam2)" in out.status, out.status
-    assert h.segmenter()._key == state["frame_id"]  # the image embedding is cached for this frame
+    assert h.segmenter()._key == state.frame_id  # the image embedding is cached for this frame
     stored = _stored(ui_store, videos[B], 7, "left")
     assert stored.status is LabelStatus.CORRECTED and stored.source == "human" and stored.version == 2

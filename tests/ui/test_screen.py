@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 
 from labeltool.ui.screen import EventOrder, Screen
+from labeltool.ui.state import EditorState, PageState
 
 
 def test_an_event_begun_before_a_navigation_is_superseded():
@@ -57,9 +58,10 @@ def test_tickets_are_unique_under_concurrency():
 
 
 def test_status_only_keeps_the_message_and_nothing_that_redraws():
-    full = Screen(overview="f.jpeg", header="<h>", status="<p>saved</p>", view={"frame_index": 6}, points=[],
+    page = PageState(video_id=1, frame_index=6, frame_id=7, frame_count=30, versions={"left": 1, "right": 1})
+    full = Screen(overview="f.jpeg", header="<h>", status="<p>saved</p>", view=page, points=[],
                   queue="<table>", progress="<bar>", meta="<m>", editor={"background": "x"},
-                  editor_state={"entries": []}, videos=[1], user="rita", dashboard="<d>")
+                  editor_state=EditorState(), videos=[1], user="rita", dashboard="<d>")
     slim = full.status_only()
     assert slim.status == "<p>saved</p>"
     assert all(getattr(slim, n) is None for n in Screen.names() if n != "status")
