@@ -30,7 +30,7 @@ SEEDS = 200
 def _build(path: Path):  # noqa: ANN202 - (Store, specs)
     from sqlalchemy import insert
 
-    from labeltool.ingest.video import encode_jpeg
+    from labeltool.images import bgr_to_jpeg
     from labeltool.masks import mask_to_rle
     from labeltool.store import Store
     from labeltool.store.models import Label, Proposal, Run
@@ -38,7 +38,7 @@ def _build(path: Path):  # noqa: ANN202 - (Store, specs)
 
     rng = np.random.default_rng(0)
     store = Store.open(f"sqlite:///{path}")
-    jpeg = encode_jpeg(np.full((16, 16, 3), 90, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((16, 16, 3), 90, np.uint8))
     mask = np.zeros((16, 16), bool)
     mask[4:10, 2:8] = True
     rle = mask_to_rle(mask)

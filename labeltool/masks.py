@@ -150,11 +150,14 @@ def rle_to_xyxy(rle: RLE) -> tuple[float, float, float, float] | None:
 
 
 def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
-    """Intersection over union of two masks; two empty masks agree perfectly (1.0)."""
-    union = np.logical_or(a, b).sum()
-    if union == 0:
-        return 1.0
-    return float(np.logical_and(a, b).sum() / union)
+    """Intersection over union of two same-shape bool (or 0/1) masks; two empty masks agree (1.0).
+
+    Counts without building the union mask (``|A| + |B| - |A & B|``), so it is cheap enough for
+    per-frame flags in proposers."""
+    a, b = np.asarray(a, dtype=bool), np.asarray(b, dtype=bool)
+    inter = np.count_nonzero(a & b)
+    union = np.count_nonzero(a) + np.count_nonzero(b) - inter
+    return float(inter / union) if union else 1.0
 
 
 def rle_iou(a: RLE, b: RLE) -> float:

@@ -90,9 +90,10 @@ def frame_done(statuses: Mapping[str, LabelStatus | str | None]) -> bool:
     return all(statuses.get(t) is not None and LabelStatus(statuses[t]).is_done for t in TOOLS)
 
 
-def _check_tool(tool: str) -> str:
+def check_tool(tool: str, error: type[Exception] = ValueError) -> str:
+    """``tool`` if it is ``"left"`` or ``"right"``, else raise ``error`` naming the choice."""
     if tool not in TOOLS:
-        raise ValueError(f"tool must be one of {TOOLS}, got {tool!r}")
+        raise error(f"unknown tool {tool!r}; choose left or right")
     return tool
 
 
@@ -121,7 +122,7 @@ class LabelRecord:
     visible: bool = True
     score: float | None = None
     status: LabelStatus = LabelStatus.PROPOSED
-    source: str = "human"
+    source: str = HUMAN_SOURCE
     run_id: int | None = None
     author: str | None = None
     flags: dict[str, Any] = field(default_factory=dict)
@@ -132,7 +133,7 @@ class LabelRecord:
     label_id: int | None = None
 
     def __post_init__(self) -> None:
-        _check_tool(self.tool)
+        check_tool(self.tool)
         check_rle(self.rle)  # shape of the dict, counts alphabet, runs that fill the size exactly
         h, w = self.size_hw
         if not isinstance(self.status, LabelStatus):
@@ -235,7 +236,7 @@ class LabelRecord:
             visible=payload.get("visible", True),
             score=payload.get("score"),
             status=payload.get("status", "proposed"),  # validated (with the fix) on construction
-            source=payload.get("source", "human"),
+            source=payload.get("source", HUMAN_SOURCE),
             run_id=payload.get("run_id"),
             author=payload.get("author"),
             flags=payload.get("flags") or {},

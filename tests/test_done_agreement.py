@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import TOOLS, LabelRecord, LabelStatus, frame_done
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal, save_label
@@ -53,7 +53,7 @@ def _record(tool: str, status: LabelStatus) -> LabelRecord:
 @pytest.fixture
 def every_status(db_url: str):
     store = Store.open(db_url)
-    jpeg = encode_jpeg(np.full((H, W, 3), 90, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((H, W, 3), 90, np.uint8))
 
     def build(s) -> None:
         video = insert_video(s, new_video(VideoSpec(VIDEO, "B", 0.0, frames=len(STATUSES)), jpeg))

@@ -72,7 +72,7 @@ def test_record_derives_box_area_and_tip_in_mask():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"tool": "middle"}, "tool must be one of"),
+        ({"tool": "middle"}, "unknown tool .middle.; choose left or right"),
         ({"tip_xy": (64, 3)}, "outside the 64x48 frame"),
         ({"tip_xy": (-1, 3)}, "outside"),
         ({"tip_xy": (float("nan"), 3)}, "finite"),

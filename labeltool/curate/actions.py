@@ -27,11 +27,9 @@ from sqlalchemy.orm import Session
 from labeltool.curate.frames import FrameCache, FrameView, current_record, current_records, frame_with_video, load_view
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import HUMAN_SOURCE, NO_SOURCE, TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, save_label
-
-HUMAN = "human"
 
 
 class ActionError(StoreError):
@@ -52,12 +50,6 @@ class EditResult:
     changed: bool
     message: str
     warnings: list[str] = field(default_factory=list)
-
-
-def check_tool(tool: str) -> str:
-    if tool not in TOOLS:
-        raise ActionError(f"unknown tool {tool!r}; choose left or right")
-    return tool
 
 
 # -- one-label changes ----------------------------------------------------------------------
@@ -84,9 +76,9 @@ def _same(a: LabelRecord, b: LabelRecord) -> bool:
 def _human_edit(current: LabelRecord, **changes: Any) -> LabelRecord:
     """A person's correction: status corrected, source human, proposer remembered."""
     flags = dict(current.flags)
-    if current.source not in (HUMAN, "none") and "proposal_source" not in flags:
+    if current.source not in (HUMAN_SOURCE, NO_SOURCE) and "proposal_source" not in flags:
         flags["proposal_source"] = current.source
-    return current.with_changes(status=LabelStatus.CORRECTED, source=HUMAN, score=None, flags=flags, **changes)
+    return current.with_changes(status=LabelStatus.CORRECTED, source=HUMAN_SOURCE, score=None, flags=flags, **changes)
 
 
 def _write(
@@ -140,7 +132,7 @@ def save_mask(
     mask: np.ndarray, *, action: str = "edit",
 ) -> EditResult:
     """Replace one tool's mask (brush/eraser result or a refinement)."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ActionError(f"the mask must be a 2-D image, got shape {mask.shape}; reload the frame")
@@ -164,7 +156,7 @@ def set_tip(
     tip_xy: tuple[float, float] | None,
 ) -> EditResult:
     """Set (or clear, with ``None``) one tool's tip pixel."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     tip = None
     if tip_xy is not None:
         tip = (float(tip_xy[0]), float(tip_xy[1]))
@@ -184,15 +176,15 @@ def set_tip(
 
 def mark_absent(store: Store, user: SessionUser, video_id: int, frame_index: int, tool: str, expected_version: int) -> EditResult:
     """The tool is not in the frame: empty mask, no tip, status absent."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
 
     def change(cur: LabelRecord) -> LabelRecord:
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
-        if cur.source not in (HUMAN, "none"):
+        if cur.source not in (HUMAN_SOURCE, NO_SOURCE):
             flags.setdefault("proposal_source", cur.source)
         return cur.with_changes(
             rle=empty_rle(cur.size_hw), tip_xy=None, visible=False, status=LabelStatus.ABSENT,
-            source=HUMAN, score=None, flags=flags,
+            source=HUMAN_SOURCE, score=None, flags=flags,
         )
 
     result = _write(store, user, video_id, frame_index, {tool: expected_version}, _one(tool, change), "absent")
@@ -205,7 +197,7 @@ def _decide(cur: LabelRecord, status: LabelStatus) -> LabelRecord:
         if cur.status is LabelStatus.ABSENT:
             return cur
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
-        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN, score=None, flags=flags)
+        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN_SOURCE, score=None, flags=flags)
     return cur.with_changes(status=status)
 
 
@@ -213,7 +205,7 @@ def set_status(
     store: Store, user: SessionUser, video_id: int, frame_index: int, tool: str, expected_version: int, status: str,
 ) -> EditResult:
     """Accept or reject one tool's label (accepting an empty mask records the tool as absent)."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     st = LabelStatus(status)
     if st not in (LabelStatus.ACCEPTED, LabelStatus.REJECTED):
         raise ActionError(f"status must be accepted or rejected, got {status!r}")
@@ -274,7 +266,7 @@ def refine_with_points(
     """Refine one tool's mask from positive (label 1) and negative (label 0) clicks."""
     from labeltool.refine import GrabCutRefiner, RefineError
 
-    check_tool(tool)
+    check_tool(tool, ActionError)
     view = load_view(store, user, video_id, frame_index)
     cur = view.labels[tool]
     if cur.version != int(expected_version):

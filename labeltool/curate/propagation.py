@@ -4,7 +4,8 @@ One call is one :class:`~labeltool.store.models.Run` with proposer ``"propagate"
 propagated label goes through :func:`labeltool.store.labels.apply_proposal`, so a frame a
 person already touched keeps its label (``kept-human``), and the propagated ones are marked
 ``flags["propagated"] = True`` with the source frame, method and who asked for it. The flow
-route re-seeds from a human label when it passes one (a person's mask beats a warped one).
+route (:func:`labeltool.refine.propagate.flow_propagate`, the one optical-flow propagation)
+re-seeds from a human label when it passes one (a person's mask beats a warped one).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 import labeltool
-from labeltool.curate.actions import ActionError, check_tool, current_record
+from labeltool.curate.actions import ActionError, current_record
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import mask_iou
-from labeltool.record import LabelRecord, LabelStatus
+from labeltool.record import LabelRecord, LabelStatus, check_tool
+from labeltool.refine.propagate import Propagated, flow_propagate, left_view_at, sam2_propagate
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
 from labeltool.store.runs import FINISHED, add_run, set_frames_done
@@ -50,37 +52,12 @@ class PropagateResult:
         return "; ".join(parts)
 
 
-def _flow_steps(
-    rgbs: list[np.ndarray], seed_mask: np.ndarray, seed_tip: tuple[float, float] | None,
-    human: dict[int, LabelRecord],
-) -> tuple[list[tuple[np.ndarray, tuple[float, float] | None] | None], int | None]:
-    """Warp step by step; a human label at step ``i`` becomes the seed for the next step."""
-    from labeltool.refine.propagate import MIN_AREA_PX, flow_backward, warp_mask, warp_point
-
-    out: list[tuple[np.ndarray, tuple[float, float] | None] | None] = []
-    mask, tip = seed_mask, seed_tip
-    for i in range(1, len(rgbs)):
-        if i in human:
-            out.append(None)
-            mask, tip = human[i].mask, human[i].tip_xy
-            if not mask.any():  # the person marked it absent: nothing left to carry on
-                return out, i
-            continue
-        flow = flow_backward(rgbs[i - 1], rgbs[i])
-        mask = warp_mask(mask, flow)
-        if int(mask.sum()) < MIN_AREA_PX:
-            return out, i
-        tip = warp_point(tip, flow) if tip is not None else None
-        out.append((mask, tip))
-    return out, None
-
-
 def propagate(
     store: Store, user: SessionUser, video_id: int, frame_index: int, tool: str, n_frames: int,
     *, segmenter: Any = None,
 ) -> PropagateResult:
     """Propagate ``tool``'s mask from ``frame_index`` to the next ``n_frames`` frames."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     n_frames = int(n_frames)
     if not 1 <= n_frames <= MAX_PROPAGATE_FRAMES:
         raise ActionError(f"propagate to 1..{MAX_PROPAGATE_FRAMES} frames, not {n_frames}")
@@ -103,17 +80,18 @@ def propagate(
     if len(frames) < 2:
         raise ActionError(f"frame {frame_index} is the last frame of the video; there is nothing to propagate to")
 
-    if segmenter is not None:
-        from labeltool.refine.propagate import sam2_propagate
-
+    if segmenter is not None:  # SAM 2's tracker; a person's label is kept (it does not re-seed the tracker)
         method = f"sam2-video:{getattr(segmenter, 'model_id', 'sam2')}"
         results = sam2_propagate(segmenter, rgbs, source.mask, source.tip_xy)
-        steps: list[Any] = [None if i + 1 in human else (r.mask, r.tip_xy) for i, r in enumerate(results)]
+        steps = [Propagated(human[i].mask, human[i].tip_xy, kept=True) if i in human else r
+                 for i, r in enumerate(results, start=1)]
         stopped = frames[len(results) + 1].index if len(results) + 1 < len(frames) else None
     else:
         method = "dis-optical-flow"
-        steps, stop_i = _flow_steps(rgbs, source.mask, source.tip_xy, human)
-        stopped = frames[stop_i].index if stop_i is not None and stop_i not in human else None
+        steps = flow_propagate(rgbs, source.mask, source.tip_xy,
+                               keep={i: (rec.mask, rec.tip_xy) for i, rec in human.items()})
+        at = left_view_at(steps, len(frames))
+        stopped = frames[at].index if at is not None else None
 
     def _write(session: Session) -> PropagateResult:
         run = add_run(
@@ -126,11 +104,11 @@ def propagate(
         prev = source.mask
         for i, step in enumerate(steps, start=1):
             fr = frames[i]
-            if step is None:
+            if step.kept:
                 outcomes[fr.index] = "kept-human"
-                prev = human[i].mask
+                prev = step.mask
                 continue
-            mask, tip = step
+            mask, tip = step.mask, step.tip_xy
             record = LabelRecord.from_mask(
                 mask, tool=tool, tip_xy=tip, visible=True, score=None, status=LabelStatus.PROPOSED,
                 source="propagate",

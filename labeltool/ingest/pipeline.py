@@ -20,14 +20,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from labeltool.ingest.jigsaws import InputError, VideoSource, check_file_name, discover, load_kinematics
-from labeltool.ingest.video import (
-    MAX_PIXELS,
-    downsample_step,
-    encode_jpeg,
-    file_sha256,
-    iter_frames,
-    probe,
-)
+from labeltool.images import bgr_to_jpeg
+from labeltool.ingest.video import MAX_PIXELS, downsample_step, file_sha256, iter_frames, probe
 from labeltool.store import Store, StoreError
 from labeltool.store.videos import NewFrame, NewVideo, insert_video, video_by_hash
 
@@ -115,7 +109,7 @@ def prepare_video(
 
     for i, (src, bgr) in enumerate(iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame)):
         row = src if kinematics is not None and src < kinematics.shape[0] else None
-        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=encode_jpeg(bgr), kinematics_row=row))
+        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=bgr_to_jpeg(bgr), kinematics_row=row))
     decodable = grabbed[0]
     if decodable == 0:
         raise InputError(f"{source.path}: the video has no decodable frames; re-export it or remove it from the folder")

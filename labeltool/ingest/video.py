@@ -19,7 +19,6 @@ import numpy as np
 from labeltool.ingest.jigsaws import InputError
 
 MAX_PIXELS = 4096 * 4096
-JPEG_QUALITY = 95
 
 
 @dataclass(frozen=True)
@@ -104,10 +103,3 @@ def iter_frames(
                 on_frame()
     finally:
         cap.release()
-
-
-def encode_jpeg(bgr: np.ndarray, quality: int = JPEG_QUALITY) -> bytes:
-    ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise InputError("could not encode a frame as JPEG")
-    return buf.tobytes()

@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from labeltool.masks import mask_iou
 from labeltool.record import TOOLS, LabelRecord
 
 Frames = Iterable[tuple[int, np.ndarray]]
@@ -70,13 +71,6 @@ def _clip_tip(tip_xy: tuple[float, float] | None, size_hw: tuple[int, int]) -> t
     return (float(x), float(y))
 
 
-def fast_iou(a: np.ndarray, b: np.ndarray) -> float:
-    """IoU of two same-shape bool masks (two empty masks agree: 1.0)."""
-    inter = np.count_nonzero(a & b)
-    union = np.count_nonzero(a) + np.count_nonzero(b) - inter
-    return float(inter / union) if union else 1.0
-
-
 def temporal_flags(
     current: ToolResult, previous_mask: np.ndarray | None, previous_tip: tuple[float, float] | None, *, first: bool
 ) -> dict[str, Any]:
@@ -93,7 +87,7 @@ def temporal_flags(
     elif missing or prev_missing:
         iou = 0.0
     else:
-        iou = round(fast_iou(current.mask, previous_mask), 4)
+        iou = round(mask_iou(current.mask, previous_mask), 4)
     jump = None
     if not first and current.tip_xy is not None and previous_tip is not None and not missing:
         jump = round(float(np.hypot(current.tip_xy[0] - previous_tip[0], current.tip_xy[1] - previous_tip[1])), 2)

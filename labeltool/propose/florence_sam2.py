@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from labeltool.propose.base import FrameLabels, Frames, Proposer, ToolResult, batched, fast_iou
+from labeltool.masks import mask_iou
+from labeltool.propose.base import FrameLabels, Frames, Proposer, ToolResult, batched
 from labeltool.propose.boxes import BoxRules, box_iou, select_tool_boxes
 from labeltool.propose.florence import DEFAULT_FLORENCE, DEFAULT_PROMPT, FlorenceDetector
 from labeltool.propose.hub import ProposerError
@@ -47,7 +48,7 @@ def lost_reason(mask: np.ndarray | None, previous: np.ndarray | None, *, min_px:
         return "empty"
     if int(np.count_nonzero(mask)) < min_px:
         return "tiny"
-    if previous is not None and previous.any() and fast_iou(mask, previous) < jump_iou:
+    if previous is not None and previous.any() and mask_iou(mask, previous) < jump_iou:
         return "jump"
     return None
 
@@ -174,7 +175,7 @@ class FlorenceSam2Proposer(Proposer):
         flags["reinferred"] = True
         cands, cscores = seg.predict_candidates(box_xyxy=box, multimask=True)
         order = sorted(range(len(cands)), key=lambda i: (
-            fast_iou(cands[i], prev_mask) if prev_mask is not None and prev_mask.any() else 0.0, cscores[i]), reverse=True)
+            mask_iou(cands[i], prev_mask) if prev_mask is not None and prev_mask.any() else 0.0, cscores[i]), reverse=True)
         for i in order:
             if lost_reason(cands[i], prev_mask, min_px=o["min_mask_px"], jump_iou=o["jump_iou"]) is None:
                 flags["lost_reason"] = None

@@ -4,7 +4,7 @@ Weight-free by default (GrabCut, DIS optical flow); SAM 2 when a model is config
 """
 
 from labeltool.refine.points import GrabCutRefiner, RefineError, Sam2Refiner, grabcut_refine, refine_mask
-from labeltool.refine.propagate import Propagated, flow_propagate, sam2_propagate
+from labeltool.refine.propagate import Propagated, flow_propagate, left_view_at, sam2_propagate
 
 __all__ = [
     "GrabCutRefiner",
@@ -13,6 +13,7 @@ __all__ = [
     "Sam2Refiner",
     "flow_propagate",
     "grabcut_refine",
+    "left_view_at",
     "refine_mask",
     "sam2_propagate",
 ]

@@ -5,7 +5,8 @@ the *backward* flow (next → previous) is computed, so every pixel of the next 
 up where it came from and the mask is warped by a remap with nearest sampling (no holes,
 no smearing). The tip moves with the flow too: the backward flow is inverted at the tip by
 a short fixed-point iteration. Propagation stops early when the warped mask vanishes (the
-tool left the view).
+tool left the view). Frames a person already labelled are *kept*: they are not warped, and
+the flow carries on from the person's mask (re-seeding; a person's mask beats a warped one).
 
 With SAM 2 configured, :func:`sam2_propagate` runs its video tracker seeded with the mask.
 
@@ -14,7 +15,7 @@ Conventions: frames ``(H, W, 3)`` uint8 RGB, masks ``(H, W)`` bool, tips ``(x, y
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,12 +24,17 @@ import numpy as np
 MIN_AREA_PX = 16  # a warped mask smaller than this means the tool has left the view
 
 
+TipXY = tuple[float, float]
+
+
 @dataclass(frozen=True)
 class Propagated:
-    """One propagated frame: the warped mask and tip (``None`` when it left the frame)."""
+    """One frame after the seed: the warped mask and tip (``None`` when it left the frame), or,
+    with ``kept``, the label a person already made there (returned as it is, not warped)."""
 
     mask: np.ndarray
-    tip_xy: tuple[float, float] | None
+    tip_xy: TipXY | None
+    kept: bool = False
 
 
 def _gray(rgb: np.ndarray) -> np.ndarray:
@@ -74,24 +80,48 @@ def warp_point(tip_xy: tuple[float, float], flow_back: np.ndarray, *, iterations
 
 
 def flow_propagate(
-    frames_rgb: Sequence[np.ndarray], mask: np.ndarray, tip_xy: tuple[float, float] | None = None
+    frames_rgb: Sequence[np.ndarray], mask: np.ndarray, tip_xy: TipXY | None = None,
+    *, keep: Mapping[int, tuple[np.ndarray, TipXY | None]] | None = None,
 ) -> list[Propagated]:
-    """Propagate ``mask`` (on ``frames_rgb[0]``) to ``frames_rgb[1:]``; stops when it vanishes."""
+    """Propagate ``mask`` (on ``frames_rgb[0]``) to ``frames_rgb[1:]``, one result per frame.
+
+    ``keep[i]`` (``i >= 1``) is ``(mask, tip_xy)`` of a label a person already made on frame
+    ``i``: that frame comes back as it is (``kept=True``) and the flow re-seeds from it.
+    Stops early when the warped mask vanishes (the tool left the view: see
+    :func:`left_view_at`) or after a kept empty mask (the person marked the tool absent).
+    """
     frames = list(frames_rgb)
     if not frames:
         return []
     if mask.shape != frames[0].shape[:2]:
         raise ValueError(f"mask is {mask.shape} but the frames are {frames[0].shape[:2]}")
+    keep = keep or {}
     out: list[Propagated] = []
     cur, tip = mask.astype(bool), tip_xy
-    for prev, nxt in zip(frames[:-1], frames[1:]):
-        flow = flow_backward(prev, nxt)
+    for i in range(1, len(frames)):
+        if i in keep:
+            cur, tip = np.asarray(keep[i][0], dtype=bool), keep[i][1]
+            out.append(Propagated(mask=cur, tip_xy=tip, kept=True))
+            if not cur.any():  # the person said the tool is not there: nothing left to carry on
+                break
+            continue
+        flow = flow_backward(frames[i - 1], frames[i])
         cur = warp_mask(cur, flow)
         if int(cur.sum()) < MIN_AREA_PX:
             break
         tip = warp_point(tip, flow) if tip is not None else None
         out.append(Propagated(mask=cur, tip_xy=tip))
     return out
+
+
+def left_view_at(results: Sequence[Propagated], n_frames: int) -> int | None:
+    """Position (in the frames given) where the mask left the view, or ``None`` when the
+    propagation reached the last frame or stopped at a person's "absent"."""
+    if len(results) >= n_frames - 1:
+        return None
+    if results and results[-1].kept and not results[-1].mask.any():
+        return None
+    return len(results) + 1
 
 
 def sam2_propagate(

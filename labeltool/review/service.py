@@ -24,6 +24,7 @@ from labeltool.review.quality import (
 )
 from labeltool.record import LabelStatus
 from labeltool.store import Store
+from labeltool.store.labels import record_from_row
 from labeltool.store.models import (
     Assignment, Frame, FrameSelection, Label, Proposal, Revision, Run, SamplingDecision, User, Video,
 )
@@ -35,14 +36,6 @@ CHUNK = 500
 def _chunks(ids: list[int]) -> Iterator[list[int]]:
     for i in range(0, len(ids), CHUNK):
         yield ids[i:i + CHUNK]
-
-
-def _tip(x: float | None, y: float | None) -> tuple[float, float] | None:
-    return (float(x), float(y)) if x is not None and y is not None else None
-
-
-def _rle(row: Label) -> dict[str, Any]:
-    return {"size": [row.height, row.width], "counts": row.rle_counts}
 
 
 def _strata(session: Session) -> dict[int, tuple[str, str | None]]:
@@ -115,6 +108,7 @@ def load_facts(session: Session) -> dict[str, Any]:
     stratum_of = {videos[v].name: s for v, (s, _b) in strata.items()}
     human_rows = list(session.scalars(  # a fixed order: PostgreSQL returns updated rows in no set order
         select(Label).where(Label.status.in_(LabelStatus.values(COMPARED))).order_by(Label.frame_id, Label.tool, Label.lane)))
+    record = {r.id: record_from_row(r) for r in human_rows}  # validated once, like every label read
     curated = [r for r in human_rows if r.lane == 0]
     first = _first_proposals(session, curated)
     proposers = dict(session.execute(select(Run.id, Run.proposer).order_by(Run.id)).all())
@@ -131,7 +125,7 @@ def load_facts(session: Session) -> dict[str, Any]:
             frame_id=r.frame_id, frame_index=frame_index[r.frame_id], tool=r.tool, status=r.status,
             proposal_rle=p["rle"],
             proposal_tip_xy=tuple(tip) if tip is not None else None,
-            human_rle=_rle(r), human_tip_xy=_tip(r.tip_x, r.tip_y),
+            human_rle=record[r.id].rle, human_tip_xy=record[r.id].tip_xy,
         ))
     lane0 = {(r.frame_id, r.tool): r for r in curated}
     agreements = []
@@ -142,8 +136,8 @@ def load_facts(session: Session) -> dict[str, Any]:
         agreements.append(AgreementFact(
             video=videos[frame_video[r.frame_id]].name, frame_id=r.frame_id,
             frame_index=frame_index[r.frame_id], tool=r.tool,
-            user_a=name(other.author_id), user_b=name(r.author_id), rle_a=_rle(other), rle_b=_rle(r),
-            tip_a_xy=_tip(other.tip_x, other.tip_y), tip_b_xy=_tip(r.tip_x, r.tip_y),
+            user_a=name(other.author_id), user_b=name(r.author_id), rle_a=record[other.id].rle,
+            rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
         ))
     return {
         "videos": videos, "labels": labels, "selected": selected, "assigned_all": assigned_all,

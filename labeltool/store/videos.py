@@ -6,11 +6,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import cv2
 import numpy as np
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, joinedload
 
+from labeltool.images import bytes_to_rgb
 from labeltool.store.db import StoreError
 from labeltool.store.models import Frame, FrameImage, Kinematics, Label, Video
 
@@ -174,10 +174,10 @@ def frame_jpegs(session: Session, frame_ids: list[int]) -> dict[int, bytes]:
 
 def decode_jpeg_rgb(jpeg: bytes) -> np.ndarray:
     """JPEG bytes → ``(H, W, 3)`` uint8 RGB."""
-    bgr = cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
+    rgb = bytes_to_rgb(jpeg)
+    if rgb is None:
         raise StoreError("stored frame image is not a readable JPEG")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return rgb
 
 
 def frame_rgb(session: Session, frame_id: int) -> np.ndarray:

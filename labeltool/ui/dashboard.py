@@ -70,12 +70,10 @@ def _frame(rows: list[dict], columns: list[str]):  # noqa: ANN202 - pandas.DataF
     return pd.DataFrame([[r.get(c) for c in cols] for r in rows], columns=cols)
 
 
-def _png_to_rgb(data: bytes):  # noqa: ANN202 - numpy array
-    import cv2
-    import numpy as np
+def _png_to_rgb(data: bytes) -> Any:
+    from labeltool.images import bytes_to_rgb
 
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return bytes_to_rgb(data)
 
 
 def _csv_dir() -> Path:

@@ -145,27 +145,3 @@ def image_thumb(rgb: np.ndarray) -> np.ndarray:
 
     gray = np.asarray(rgb)[..., :3].astype(np.float32).mean(axis=2)
     return cv2.resize(gray, (40, 30), interpolation=cv2.INTER_AREA)
-
-
-def encode_jpeg(rgb: np.ndarray, quality: int = 88) -> bytes:
-    import cv2
-
-    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise ValueError("JPEG encoding failed")
-    return buf.tobytes()
-
-
-def encode_png(img: np.ndarray, compression: int = 1) -> bytes:
-    import cv2
-
-    if img.ndim == 3 and img.shape[2] == 4:
-        bgr = img[..., [2, 1, 0, 3]]
-    elif img.ndim == 3:
-        bgr = img[..., ::-1]
-    else:
-        bgr = img
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(bgr), [cv2.IMWRITE_PNG_COMPRESSION, compression])
-    if not ok:
-        raise ValueError("PNG encoding failed")
-    return buf.tobytes()

@@ -26,9 +26,10 @@ from typing import Any
 
 from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem
+from labeltool.images import rgb_to_jpeg, rgb_to_png
 from labeltool.record import LabelRecord
 from labeltool.ui import views
-from labeltool.ui.render import encode_jpeg, encode_png, image_signature
+from labeltool.ui.render import image_signature
 from labeltool.ui.state import EditorEntry, EditorState, PageState, Points
 
 
@@ -132,7 +133,7 @@ def cache_jpeg(rgb: Any, name: str) -> str:
     from gradio.processing_utils import save_bytes_to_cache
     from gradio.utils import get_upload_folder
 
-    return save_bytes_to_cache(encode_jpeg(rgb), name, get_upload_folder())
+    return save_bytes_to_cache(rgb_to_jpeg(rgb), name, get_upload_folder())
 
 
 def cache_png(img: Any, name: str) -> str:
@@ -140,7 +141,7 @@ def cache_png(img: Any, name: str) -> str:
     from gradio.processing_utils import save_bytes_to_cache
     from gradio.utils import get_upload_folder
 
-    return save_bytes_to_cache(encode_png(img), name, get_upload_folder())
+    return save_bytes_to_cache(rgb_to_png(img), name, get_upload_folder())
 
 
 class EventOrder:

@@ -10,7 +10,7 @@ import numpy as np
 from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
 from labeltool.ui.state import PageState
 
@@ -48,14 +48,14 @@ def editor_value(view: FrameView, tool: str) -> dict[str, Any]:
 
 
 def _chip(tool: str, rec: LabelRecord) -> str:
-    status = rec.status.value if rec.version or rec.source != "none" else None
+    status = rec.status.value if rec.version or rec.source != NO_SOURCE else None
     r, g, b = TOOL_COLORS[tool]
     extra = ""
     if rec.flags.get("tip_outside_mask"):
         extra = '<span class="lt-flag" title="the tip is outside the mask">tip off mask</span>'
     if rec.flags.get("propagated") and rec.status is LabelStatus.PROPOSED:
         extra += f'<span class="lt-flag lt-flag-info">propagated from {esc(rec.flags.get("propagated_from"))}</span>'
-    src = "" if rec.source in ("none",) else f' · {esc(rec.source)}'
+    src = "" if rec.source == NO_SOURCE else f' · {esc(rec.source)}'
     score = f" · {rec.score:.2f}" if rec.score is not None else ""
     return (
         f'<span class="lt-chip lt-st-{esc(status or "none")}" style="--tool: rgb({r},{g},{b})" id="lt-chip-{tool}">'

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from sqlalchemy import func, select
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
@@ -20,7 +20,7 @@ SECONDS = 6.0
 
 def seed_store(url: str) -> tuple[list[int], list[int]]:
     store = Store.open(url)
-    jpeg = encode_jpeg(np.zeros((120, 160, 3), np.uint8))
+    jpeg = bgr_to_jpeg(np.zeros((120, 160, 3), np.uint8))
     new = NewVideo(
         name="Suturing_B001", source_path="/x.avi", content_hash="c" * 64, native_fps=30, stored_fps=15,
         native_size_wh=(160, 120), size_wh=(160, 120), native_frame_count=8,

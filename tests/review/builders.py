@@ -28,7 +28,7 @@ from datetime import datetime
 import numpy as np
 from sqlalchemy import select, update
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.sample import SampleOptions, assign_videos, run_sample
 from labeltool.store import Store
@@ -74,7 +74,7 @@ def _save(s, video, index, tool, *, user, lane=0, action, status, mask=None, tip
 
 
 def build_review_store(store: Store) -> None:
-    jpeg = encode_jpeg(np.full((H, W, 3), 90, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((H, W, 3), 90, np.uint8))
     specs = [("Suturing_B001", "B", "classical", 0.9), ("Suturing_D001", "D", "florence-sam2", 0.6),
              ("Suturing_C001", "C", "classical", 0.9)]
 

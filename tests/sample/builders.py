@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
@@ -67,7 +67,7 @@ def new_video(spec: VideoSpec, jpeg: bytes) -> NewVideo:
 
 def add_videos(store: Store, specs: list[VideoSpec], *, proposer: str = "classical") -> int:
     """Insert the videos and one run of proposals with the spec's difficulty; returns the run id."""
-    jpeg = encode_jpeg(np.full((H, W, 3), 90, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((H, W, 3), 90, np.uint8))
 
     def work(s):
         run = Run(proposer=proposer, code_version="test", status="finished")

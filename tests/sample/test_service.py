@@ -121,10 +121,10 @@ def test_a_video_without_proposals_is_unscored(store):
     specs = video_specs(6, seed=2, frames=4)
     add_videos(store, specs[:5])
     from tests.sample.builders import H, W, new_video
-    from labeltool.ingest.video import encode_jpeg
+    from labeltool.images import bgr_to_jpeg
     from labeltool.store.videos import insert_video
 
-    store.write(lambda s: insert_video(s, new_video(specs[5], encode_jpeg(np.zeros((H, W, 3), np.uint8)))))
+    store.write(lambda s: insert_video(s, new_video(specs[5], bgr_to_jpeg(np.zeros((H, W, 3), np.uint8)))))
     plan = run_sample(store, SampleOptions(n=4, n_val=1, seed=0), dry_run=True)
     lone = next(d for d in plan.decisions if d.name == specs[5].name)
     assert lone.bin == "unscored" and lone.difficulty.value is None

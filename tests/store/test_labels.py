@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sqlalchemy import func, select
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.store import StoreError
 from labeltool.store.labels import (
@@ -20,7 +20,7 @@ H, W = 48, 64
 @pytest.fixture
 def frame_store(any_store):
     store = any_store
-    jpeg = encode_jpeg(np.full((H, W, 3), 128, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((H, W, 3), 128, np.uint8))
     new = NewVideo(
         name="Suturing_B001", source_path="/x.avi", content_hash="h" * 64, native_fps=30, stored_fps=15,
         native_size_wh=(W, H), size_wh=(W, H), native_frame_count=4,
