@@ -1,4 +1,9 @@
-"""Shared fixtures: real SQLite files in tmp_path, a generated synthetic JIGSAWS dataset."""
+"""Shared fixtures: real SQLite files in tmp_path, a generated synthetic JIGSAWS dataset, the
+populated curation store (curate, UI and reliability tests) and Debian's chromium.
+
+Builders live in helper modules (``tests/db.py``, ``tests/<area>/builders.py``), never in test
+modules or conftests, so any test may import them.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +19,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from labeltool.store import Store  # noqa: E402
-from tests.db import copy_db  # noqa: E402
+from tests.db import built_db, private_store  # noqa: E402
 
 SYNTH_SEED = 11  # a seed no proposer was tuned on
 
@@ -71,18 +76,58 @@ def ingested_db(tmp_path_factory: pytest.TempPathFactory, synth_dir: Path) -> Pa
     """A store file with the synthetic dataset ingested; copy it before writing to it."""
     from labeltool.ingest import ingest_path
 
-    path = tmp_path_factory.mktemp("ingested") / "store.db"
-    s = Store.open(f"sqlite:///{path}")
-    summary = ingest_path(s, synth_dir)
-    assert summary.ok, summary.failed
-    s.close()
-    return path
+    def ingest(store: Store) -> None:
+        summary = ingest_path(store, synth_dir)
+        assert summary.ok, summary.failed
+
+    return built_db(tmp_path_factory.mktemp("ingested") / "store.db", ingest)
 
 
 @pytest.fixture
 def ingested_store(ingested_db: Path, tmp_path: Path):
     """A private writable copy of the ingested store."""
-    dst = copy_db(ingested_db, tmp_path / "ingested.db")
-    s = Store.open(f"sqlite:///{dst}")
-    yield s
-    s.close()
+    yield from private_store(ingested_db, tmp_path / "ingested.db")
+
+
+@pytest.fixture(scope="session")
+def ui_db(tmp_path_factory: pytest.TempPathFactory, ingested_db: Path, synth_dir: Path) -> Path:
+    """The ingested store plus :func:`tests.curate.builders.populate` (built once; tests copy it)."""
+    from tests.curate.builders import populate
+
+    return built_db(tmp_path_factory.mktemp("ui") / "ui.db", lambda s: populate(s, synth_dir), source=ingested_db)
+
+
+@pytest.fixture
+def ui_store(ui_db: Path, tmp_path: Path):
+    """A private writable copy of the populated curation store."""
+    yield from private_store(ui_db, tmp_path / "ui.db")
+
+
+@pytest.fixture
+def users(ui_store: Store) -> dict:
+    """``name -> SessionUser`` for the curation store's users."""
+    from labeltool.curate.users import SessionUser
+    from labeltool.store.users import list_users
+
+    return {u.name: SessionUser(id=u.id, name=u.name, role=u.role) for u in ui_store.read(list_users)}
+
+
+@pytest.fixture
+def videos(ui_store: Store) -> dict:
+    """``video name -> id``."""
+    from labeltool.store.videos import list_videos
+
+    return {v.name: v.id for v in ui_store.read(list_videos)}
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's chromium through Playwright (one per test module)."""
+    from playwright.sync_api import sync_playwright
+
+    from tests.ui.browser import launch
+
+    with sync_playwright() as pw:
+        b = launch(pw)
+        yield b
+        b.close()

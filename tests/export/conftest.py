@@ -9,26 +9,20 @@ from pathlib import Path
 
 import pytest
 
-from labeltool.store import Store
-from tests.db import copy_db
+from tests.db import built_db, private_store
 from tests.export.builders import label_store_from_gt
 
 
 @pytest.fixture(scope="session")
 def labelled_db(tmp_path_factory: pytest.TempPathFactory, ingested_db: Path, synth_dir: Path) -> Path:
-    path = copy_db(ingested_db, tmp_path_factory.mktemp("labelled") / "store.db")
-    store = Store.open(f"sqlite:///{path}")
-    label_store_from_gt(store, synth_dir)
-    store.close()
-    return path
+    return built_db(tmp_path_factory.mktemp("labelled") / "store.db", lambda s: label_store_from_gt(s, synth_dir),
+                    source=ingested_db)
 
 
 @pytest.fixture
 def labelled_store(labelled_db: Path, tmp_path: Path):
     """A private writable copy of the labelled store."""
-    store = Store.open(f"sqlite:///{copy_db(labelled_db, tmp_path / 'labelled.db')}")
-    yield store
-    store.close()
+    yield from private_store(labelled_db, tmp_path / "labelled.db")
 
 
 @pytest.fixture

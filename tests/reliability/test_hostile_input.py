@@ -47,9 +47,9 @@ from labeltool.store.videos import get_frame, list_videos
 from labeltool.ui.auth import SESSION_COOKIE
 from tests.db import copy_db
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
-from tests.reliability.conftest import snapshot_changes, store_snapshot, tree_snapshot
-from tests.ui.conftest import PASSWORD
-from tests.ui.test_auth import gradio_request
+from tests.curate.builders import PASSWORD
+from tests.reliability.snapshots import snapshot_changes, store_snapshot, tree_snapshot
+from tests.ui.requests import gradio_request
 
 B, D = "Suturing_B001", "Suturing_D001"  # in every base store (B assigned to rita, D to remy)
 F = "Suturing_F001"  # a trial no base store holds

@@ -23,11 +23,10 @@ from labeltool.ui.dashboard import dashboard_outputs
 from labeltool.ui.handlers import UiHandlers
 
 from tests.db import copy_db
-from tests.reliability.conftest import ImageClick, clone_database, settle_overview
-from tests.ui.browser import jump, login, overview_point, shot, wait_status
-from tests.ui.conftest import PASSWORD
-from tests.ui.test_browser import _choose_video, _label
-from tests.ui.test_handlers import _req, _stored
+from tests.curate.builders import PASSWORD, label_at, stored_label
+from tests.reliability.faults import clone_database
+from tests.ui.browser import choose_video, jump, login, overview_point, settle_overview, shot, wait_status
+from tests.ui.requests import ImageClick, request_for
 
 C = "Suturing_C001"  # rita's video (lane 0); eve (engineer) sees every video in lane 0
 LATENCY_FRAMES = range(10, 16)
@@ -37,26 +36,26 @@ VOLATILE = {"active_hours", "frames_per_hour", "hour"}  # from the wall clock of
 def correction_session(store: Store) -> dict:
     """Log-in, open, save, conflict, undo, accept, dashboard: what each step showed (and asserts)."""
     h = UiHandlers(store)
-    rita, eve, leo = (_req(store, name) for name in ("rita", "eve", "leo"))  # each log-in writes a session
+    rita, eve, leo = (request_for(store, name) for name in ("rita", "eve", "leo"))  # each log-in writes a session
     vid = store.read(lambda s: get_video(s, C).id)
     page_a, page_b = h._open(rita, vid, 9, "right", None), h._open(eve, vid, 9, "right", None)
     assert page_a.view.versions == page_b.view.versions and "frame 9 / 29" in page_a.header
-    before = _stored(store, vid, 9, "right")
+    before = stored_label(store, vid, 9, "right")
     ys, xs = np.nonzero(before.mask)
     x, y = int(xs[len(xs) // 3]), int(ys[len(ys) // 3])
 
     tip = h.on_click(page_a.view, "right", "Set tip", [], None, ImageClick(x, y), rita)
-    assert "right tip · saved" in tip.status and _stored(store, vid, 9, "right").tip_xy == (x, y)
+    assert "right tip · saved" in tip.status and stored_label(store, vid, 9, "right").tip_xy == (x, y)
     conflict = h.on_status(page_b.view, "right", None, "accepted", eve)  # eve still shows v1
     text = html.unescape(conflict.status)
     assert "not saved: the right label was changed by rita meanwhile" in text, text
     assert conflict.view.versions["right"] == before.version + 1  # the current version is shown
     undo = h.on_undo(tip.view, "right", None, rita)
-    assert "undo: right tip" in undo.status and _stored(store, vid, 9, "right").tip_xy == before.tip_xy
+    assert "undo: right tip" in undo.status and stored_label(store, vid, 9, "right").tip_xy == before.tip_xy
     again = h._open(eve, vid, 9, "right", None)
     accepted = h.on_status(again.view, "right", None, "accepted", eve)
     assert "right accepted · saved" in accepted.status
-    final = _stored(store, vid, 9, "right")
+    final = stored_label(store, vid, 9, "right")
     assert (final.version, final.status.value, final.author) == (before.version + 3, "accepted", "eve")
 
     outputs = dashboard_outputs(store, leo)  # (totals, 3 charts, 9 tables, 9 CSVs, all CSVs)
@@ -99,23 +98,23 @@ def test_browser_log_in_save_conflict_undo_and_dashboard_on_postgresql(servers, 
     srv, store = servers["postgresql"]
     a, b = _page(browser, srv.url, "rita"), _page(browser, srv.url, "eve")
     for page in (a, b):
-        _choose_video(page, C)
+        choose_video(page, C)
         settle_overview(page, lambda: jump(page, 9))
         settle_overview(page, lambda: page.keyboard.press("2"))  # the right tool
         assert page.is_checked("#lt-tool input[value=right]")
-    before = _label(store, C, 9, "right")
+    before = label_at(store, C, 9, "right")
     ys, xs = np.nonzero(before.mask)
     a.keyboard.press("t")
     a.mouse.click(*overview_point(a, int(xs[0]), int(ys[0])))
     wait_status(a, r"right tip · saved")
-    assert _label(store, C, 9, "right").version == before.version + 1
+    assert label_at(store, C, 9, "right").version == before.version + 1
     b.keyboard.press("a")
     text = wait_status(b, r"not saved")
     shot(b, "30_postgresql_conflict")
     assert "changed by rita" in text and f"v{before.version + 1}" in b.inner_text("#lt-chip-right")
     a.keyboard.press("Control+z")
     wait_status(a, r"undo: right tip")
-    undone = _label(store, C, 9, "right")
+    undone = label_at(store, C, 9, "right")
     assert undone.tip_xy == before.tip_xy and undone.version == before.version + 2
     a.keyboard.press("a")
     wait_status(a, r"right accepted · saved")
@@ -138,18 +137,18 @@ def test_browser_tip_save_latency_postgresql_vs_sqlite(servers, browser, record_
     p50 = {}
     for engine, (srv, store) in servers.items():
         page = _page(browser, srv.url, "rita")
-        _choose_video(page, C)
+        choose_video(page, C)
         page.keyboard.press("t")
         times = []
         for index in LATENCY_FRAMES:
             settle_overview(page, lambda: jump(page, index))  # noqa: B023 - called at once
-            ys, xs = np.nonzero(_label(store, C, index, "left").mask)
+            ys, xs = np.nonzero(label_at(store, C, index, "left").mask)
             point = overview_point(page, int(xs[len(xs) // 2]), int(ys[len(ys) // 2]))
             t0 = time.perf_counter()
             page.mouse.click(*point)
             wait_status(page, r"left tip · saved")
             times.append(time.perf_counter() - t0)
-        assert all(_label(store, C, i, "left").author == "rita" for i in LATENCY_FRAMES)
+        assert all(label_at(store, C, i, "left").author == "rita" for i in LATENCY_FRAMES)
         p50[engine] = statistics.median(times)
         record_property(f"tip_save_p50_s_{engine}", round(p50[engine], 3))
         page.context.close()

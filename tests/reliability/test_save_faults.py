@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import html
 import sqlite3
-import time
 
 import numpy as np
 import pytest
@@ -30,13 +29,13 @@ from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.render import editor_layers_to_mask
 from labeltool.ui.state import EditorState
 
-from tests.reliability.conftest import (
-    ImageClick, integrity, pg_read_only, settle_overview, snapshot_changes, sqlite_fault, store_snapshot, vacuum,
+from tests.curate.builders import PASSWORD, label_at, stored_label
+from tests.reliability.faults import integrity, pg_read_only, sqlite_fault, vacuum
+from tests.reliability.snapshots import snapshot_changes, store_snapshot
+from tests.ui.browser import (
+    answer_to, choose_video, jump, login, open_paint, overview_point, settle_overview, shot, trigger_id, wait_status,
 )
-from tests.ui.browser import jump, login, open_paint, overview_point, shot, wait_status
-from tests.ui.conftest import PASSWORD
-from tests.ui.test_browser import _choose_video, _label
-from tests.ui.test_handlers import _read_png, _req, _stored
+from tests.ui.requests import ImageClick, read_png, request_for
 
 B = "Suturing_B001"
 MESSAGES = {
@@ -82,12 +81,12 @@ def _striped(layer: np.ndarray) -> np.ndarray:
 def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(faulty):
     store, kind, fault = faulty
     h = UiHandlers(store)
-    req = _req(store, "rita")
+    req = request_for(store, "rita")
     vid = _video(store, B)
     paint = h.on_tab(h._open(req, vid, 4, "left", None).view, "left", EditorState(), True, req)
-    bg, layer = _read_png(paint.editor["background"]), _read_png(paint.editor["layers"][0])
+    bg, layer = read_png(paint.editor["background"]), read_png(paint.editor["layers"][0])
     value = {"background": bg, "layers": [_striped(layer)], "composite": None}
-    before, n_rev, snap = _stored(store, vid, 4, "left"), _revisions(store), store_snapshot(store)
+    before, n_rev, snap = stored_label(store, vid, 4, "left"), _revisions(store), store_snapshot(store)
 
     with fault():
         out = h.on_paint(value, paint.view, "left", paint.editor_state, req)
@@ -98,13 +97,13 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
         assert "Your painted left mask (frame 4) is kept on this page. Nothing was written." in text
         assert screen.editor is None and screen.overview is None and screen.view is None  # the page keeps its layer
     assert snapshot_changes(snap, store_snapshot(store)) == {}  # not one row of any table changed
-    after = _stored(store, vid, 4, "left")
+    after = stored_label(store, vid, 4, "left")
     assert (after.version, after.rle, after.status) == (before.version, before.rle, before.status)
     assert _revisions(store) == n_rev and integrity(store) == "ok"
 
     saved = h.on_save(value, paint.view, "left", paint.editor_state, req)
     assert "left mask · saved" in saved.status, saved.status
-    stored = _stored(store, vid, 4, "left")
+    stored = stored_label(store, vid, 4, "left")
     assert stored.version == before.version + 1 and stored.author == "rita"
     assert np.array_equal(stored.mask, editor_layers_to_mask(value, (480, 640)))
     assert len(stored.rle["counts"]) > 8192  # the save needed pages beyond the full limit
@@ -116,10 +115,10 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
 def test_a_refused_tip_is_kept_for_save_and_a_refused_accept_changes_nothing(faulty):
     store, kind, fault = faulty
     h = UiHandlers(store)
-    req = _req(store, "rita")
+    req = request_for(store, "rita")
     vid = _video(store, B)
     state = h._open(req, vid, 6, "right", None).view
-    before, n_rev, snap = _stored(store, vid, 6, "right"), _revisions(store), store_snapshot(store)
+    before, n_rev, snap = stored_label(store, vid, 6, "right"), _revisions(store), store_snapshot(store)
     ys, xs = np.nonzero(before.mask)
     x, y = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
 
@@ -133,7 +132,7 @@ def test_a_refused_tip_is_kept_for_save_and_a_refused_accept_changes_nothing(fau
     assert MESSAGES[kind] in acc.status and "then press the same button again. Nothing was written." in acc.status
     assert "nothing waits to be saved" in nothing.status
     assert snapshot_changes(snap, store_snapshot(store)) == {}
-    after = _stored(store, vid, 6, "right")
+    after = stored_label(store, vid, 6, "right")
     assert (after.version, after.tip_xy, after.status) == (before.version, before.tip_xy, before.status)
     assert _revisions(store) == n_rev and integrity(store) == "ok"
 
@@ -141,7 +140,7 @@ def test_a_refused_tip_is_kept_for_save_and_a_refused_accept_changes_nothing(fau
     assert "right tip · saved" in saved.status, saved.status
     assert saved.view.versions["right"] == before.version + 1
     assert saved.editor_state is None or saved.editor_state.pending is None
-    stored = _stored(store, vid, 6, "right")
+    stored = stored_label(store, vid, 6, "right")
     assert stored.tip_xy == (float(x), float(y)) and stored.version == before.version + 1
     acc = h.on_status(saved.view, "right", None, "accepted", req)  # pressed again after the fault: saved
     assert "right accepted · saved" in acc.status and _revisions(store) == n_rev + 2
@@ -152,7 +151,7 @@ def test_a_database_error_that_is_not_a_storage_fault_is_not_hidden(ui_store):
     from sqlalchemy import event
 
     h = UiHandlers(ui_store)
-    req = _req(ui_store, "rita")
+    req = request_for(ui_store, "rita")
     vid = _video(ui_store, B)
     state = h._open(req, vid, 3, "left", None).view
 
@@ -219,9 +218,9 @@ def test_browser_full_disk_and_read_only_during_saves(live_sqlite, browser):
     ctx = browser.new_context(viewport={"width": 1600, "height": 1000})
     page = ctx.new_page()
     login(page, srv.url, "rita", PASSWORD)
-    _choose_video(page, B)
+    choose_video(page, B)
     settle_overview(page, lambda: jump(page, 8))
-    before, n_rev, snap = _label(store, B, 8, "left"), _revisions(store), store_snapshot(store)
+    before, n_rev, snap = label_at(store, B, 8, "left"), _revisions(store), store_snapshot(store)
 
     # full disk: one stroke, refused; the editor keeps it; Save while still full is refused again
     open_paint(page, "b")
@@ -229,8 +228,9 @@ def test_browser_full_disk_and_read_only_during_saves(live_sqlite, browser):
         _serpentine(page)
         text = wait_status(page, r"Not saved")
         shot(page, "20_disk_full_stroke_refused")
-        page.click("#lt-save")
-        time.sleep(0.5)
+        with page.expect_response(answer_to(trigger_id(page, "lt-save"), n_inputs=4)) as answer:
+            page.click("#lt-save")
+        assert "Not saved" in answer.value.text()  # the second answer, not the message already shown
         text2 = wait_status(page, r"Not saved")
     for t in (text, text2):
         assert MESSAGES[FULL] in t and "Your painted left mask (frame 8) is kept on this page" in t, t
@@ -238,7 +238,7 @@ def test_browser_full_disk_and_read_only_during_saves(live_sqlite, browser):
     page.click("#lt-save")  # the disk has room again
     wait_status(page, r"left mask · saved")
     shot(page, "21_disk_full_saved_after")
-    saved = _label(store, B, 8, "left")
+    saved = label_at(store, B, 8, "left")
     assert saved.version == before.version + 1 and len(saved.rle["counts"]) > 4096 and _revisions(store) == n_rev + 1
     gaps = [y + 25 for y in ROWS[:-1]]
     assert saved.mask[ROWS, 140:500].mean() > 0.9 and not saved.mask[gaps, 300].any()
@@ -263,11 +263,11 @@ def test_browser_full_disk_and_read_only_during_saves(live_sqlite, browser):
         other.context.close()
     assert MESSAGES[READ_ONLY] in text and FIXES[READ_ONLY] in text and "Your left tip at" in text, text
     assert login_error.startswith("Cannot log in now: the database is read-only") and "log in again" in login_error
-    assert _label(store, B, 8, "left").tip_xy == tip_before
+    assert label_at(store, B, 8, "left").tip_xy == tip_before
     assert snapshot_changes(snap, store_snapshot(store)) == {} and integrity(store) == "ok"  # nor the log-in
     page.keyboard.press("Control+s")  # the Save shortcut
     wait_status(page, r"left tip · saved")
-    tipped = _label(store, B, 8, "left")
+    tipped = label_at(store, B, 8, "left")
     assert tipped.version == saved.version + 1 and abs(tipped.tip_xy[0] - tx) <= 2 and abs(tipped.tip_xy[1] - ty) <= 2
     assert integrity(store) == "ok"
     ctx.close()

@@ -4,22 +4,15 @@ from pathlib import Path
 
 import pytest
 
-from labeltool.store import Store
+from tests.db import built_db, private_store
 from tests.review.builders import build_review_store
-from tests.db import copy_db
 
 
 @pytest.fixture(scope="session")
 def review_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("review") / "store.db"
-    s = Store.open(f"sqlite:///{path}")
-    build_review_store(s)
-    s.close()
-    return path
+    return built_db(tmp_path_factory.mktemp("review") / "store.db", build_review_store)
 
 
 @pytest.fixture
 def review_store(review_db: Path, tmp_path: Path):
-    s = Store.open(f"sqlite:///{copy_db(review_db, tmp_path / 'review.db')}")
-    yield s
-    s.close()
+    yield from private_store(review_db, tmp_path / "review.db")

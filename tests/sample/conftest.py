@@ -4,8 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from labeltool.store import Store
-from tests.db import copy_db
+from tests.db import built_db, private_store
 from tests.sample.builders import add_videos, video_specs
 
 N_VIDEOS = 40
@@ -19,15 +18,9 @@ def sample_specs():
 
 @pytest.fixture(scope="session")
 def sample_db(tmp_path_factory: pytest.TempPathFactory, sample_specs) -> Path:
-    path = tmp_path_factory.mktemp("sample") / "store.db"
-    s = Store.open(f"sqlite:///{path}")
-    add_videos(s, sample_specs)
-    s.close()
-    return path
+    return built_db(tmp_path_factory.mktemp("sample") / "store.db", lambda s: add_videos(s, sample_specs))
 
 
 @pytest.fixture
 def sample_store(sample_db: Path, tmp_path: Path):
-    s = Store.open(f"sqlite:///{copy_db(sample_db, tmp_path / 'sample.db')}")
-    yield s
-    s.close()
+    yield from private_store(sample_db, tmp_path / "sample.db")

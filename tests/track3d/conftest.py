@@ -1,18 +1,12 @@
-"""Fixtures of the 3D evaluation tests: a tiny random depth model on disk, GT labels in a store."""
+"""Fixtures of the 3D evaluation tests: a tiny random depth model on disk (GT labels: builders.py)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
-from sqlalchemy import func, select
 
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
-from labeltool.store.labels import apply_proposal, save_label
-from labeltool.store.models import Frame, Run, Video
-from labeltool.synth import load_ground_truth
 
 
 @pytest.fixture(scope="session")
@@ -45,61 +39,7 @@ def tiny_depth_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def gt_records(store: Store, synth_dir: Path, *, tip_noise_px: float = 0.0, seed: int = 0,
-               tools: tuple[str, ...] = TOOLS):
-    """``(frame_id, LabelRecord)`` for every stored frame and tool, from the synthetic ground truth."""
-    rng = np.random.default_rng(seed)
-    rows = store.read(lambda s: [(f.id, f.source_index, v.name, v.width, v.height)
-                                 for v in s.scalars(select(Video).order_by(Video.name)) for f in v.frames])
-    truths: dict[str, object] = {}
-    for frame_id, src, name, w, h in rows:
-        truth = truths.setdefault(name, load_ground_truth(synth_dir, name))
-        for k, tool in enumerate(TOOLS):
-            if tool not in tools:
-                continue
-            mask = truth.mask(src, k)
-            if truth.visible[src, k]:
-                tip = np.clip(truth.tip_xy[src, k] + rng.normal(0.0, tip_noise_px, 2), 0, [w - 1, h - 1])
-                rec = LabelRecord.from_mask(mask, tool=tool, tip_xy=tuple(tip), visible=True)
-            else:
-                rec = LabelRecord.from_mask(mask, tool=tool, tip_xy=None, visible=False)
-            yield frame_id, rec
-
-
-def store_gt_labels(store: Store, synth_dir: Path, *, status: LabelStatus = LabelStatus.ACCEPTED, **kw) -> int:
-    """Save ground-truth tips as curated lane-0 labels; returns how many were written."""
-    items = [(fid, rec.with_changes(status=status, source="human")) for fid, rec in gt_records(store, synth_dir, **kw)]
-
-    def write(session) -> None:  # noqa: ANN001
-        for fid, rec in items:
-            save_label(session, rec, frame_id=fid, expected_version=0, user_id=None, action=status.value)
-
-    store.write(write)
-    return len(items)
-
-
-def store_gt_run(store: Store, synth_dir: Path, *, proposer: str = "noisy-gt", **kw) -> int:
-    """A proposer run whose proposals are the ground truth with tip noise; returns the run id."""
-    items = list(gt_records(store, synth_dir, **kw))
-
-    def write(session) -> int:  # noqa: ANN001
-        run = Run(proposer=proposer, code_version="test", params={"tip_noise_px": kw.get("tip_noise_px", 0.0)},
-                  status="finished")
-        session.add(run)
-        session.flush()
-        for fid, rec in items:
-            apply_proposal(session, rec.with_changes(source=proposer, score=0.9), frame_id=fid, run_id=run.id)
-        run.frames_done = len({fid for fid, _ in items})
-        return run.id
-
-    return store.write(write)
-
-
 @pytest.fixture
 def store_path(ingested_store: Store) -> str:
     """The ingested store's URL (CLI tests open it themselves)."""
     return ingested_store.url
-
-
-def frame_count(store: Store) -> int:
-    return int(store.read(lambda s: s.scalar(select(func.count()).select_from(Frame))))

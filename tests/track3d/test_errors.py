@@ -8,7 +8,7 @@ from labeltool.ingest import ingest_path
 from labeltool.record import LabelStatus
 from labeltool.store import Store
 from tests.ingest.builders import write_video
-from tests.track3d.conftest import store_gt_labels
+from tests.track3d.builders import store_gt_labels
 
 
 def fails(url, out, *args):

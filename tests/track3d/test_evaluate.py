@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from labeltool.cli import cli
 from labeltool.record import LabelStatus
-from tests.track3d.conftest import store_gt_labels, store_gt_run
+from tests.track3d.builders import store_gt_labels, store_gt_run
 
 SYNTH = ["--camera", "pinhole", "--fit-scope", "video", "--fit-frames", "12"]
 

@@ -1,9 +1,15 @@
-"""Helpers for driving the correction UI in Debian's chromium through Playwright."""
+"""Helpers for driving the correction UI in Debian's chromium through Playwright.
+
+Every wait is on page state or on a response, never a fixed time: the frame number on the
+page, the status line, the Review image loaded, the editor holding the frame's layer, the
+answer to one button's event (:func:`answer_to`).
+"""
 
 from __future__ import annotations
 
+import json
 import re
-import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -93,12 +99,79 @@ def editor_point(page: Any, x: float, y: float, size_wh: tuple[int, int] = (640,
     return cx + (x + 0.5 - w / 2) * zoom, cy + (y + 0.5 - h / 2) * zoom
 
 
+EDITOR_TOOLS = {"b": "Brush", "e": "Erase"}
+
+
 def open_paint(page: Any, tool_button: str) -> None:
-    """Press b or e and wait until the editor shows the frame."""
+    """Press b or e on a page whose Paint tab was not open yet, and wait until the editor holds
+    the frame: its zoom is set and its layer list shows the layer the server sent ("Layer 1";
+    before that it shows the configured placeholder "mask", and a stroke would be lost when the
+    server's layer replaces it), with the brush or eraser selected."""
     page.keyboard.press(tool_button)
-    page.wait_for_selector("#lt-editor canvas", timeout=20_000)
-    page.wait_for_function("() => /\\d+%/.test(document.querySelector('#lt-editor').innerText)", timeout=20_000)
-    time.sleep(0.8)  # the canvas loads its textures after the zoom label appears
+    page.wait_for_function(
+        "() => { const e = document.querySelector('#lt-editor');"
+        " return e && e.querySelector('canvas') && /\\d+%/.test(e.innerText) && /Layer 1/.test(e.innerText); }",
+        timeout=60_000,
+    )
+    wait_tool(page, EDITOR_TOOLS[tool_button])
+
+
+def wait_tool(page: Any, label: str, timeout_ms: int = 20_000) -> None:
+    """Wait until the editor's ``label`` tool ("Brush", "Erase") is the selected one."""
+    page.wait_for_function(
+        "(l) => document.querySelector(`#lt-editor button[aria-label=\"${l}\"]`)?.classList.contains('highlight')",
+        arg=label, timeout=timeout_ms,
+    )
+
+
+def choose_video(page: Any, name: str) -> None:
+    """Pick a video in the picker and wait until its frame is shown."""
+    page.click("#lt-video input")
+    page.get_by_role("option", name=name).first.click()
+    page.wait_for_function("(n) => document.querySelector('#lt-header').innerText.includes(n)", arg=name,
+                           timeout=20_000)
+
+
+def settle_overview(page: Any, action: Callable[[], Any]) -> None:
+    """Run ``action`` (a key, a jump) and wait until the Review image shows its answer, loaded.
+
+    Every event that redraws the frame also rewrites the status line; waiting for the new
+    image keeps its late answer from landing on top of the next event's message, and a click
+    meant for the image from arriving before there is one.
+    """
+    old = page.get_attribute("#lt-overview img", "src")
+    action()
+    page.wait_for_function(
+        "(old) => { const i = document.querySelector('#lt-overview img');"
+        " return i && i.getAttribute('src') !== old && i.complete && i.naturalWidth > 0; }",
+        arg=old, timeout=30_000,
+    )
+
+
+def trigger_id(page: Any, elem_id: str) -> int:
+    """Gradio's id of the component with ``elem_id`` (what its events carry as ``trigger_id``)."""
+    return int(page.evaluate(
+        "(e) => window.gradio_config.components.find(c => c.props && c.props.elem_id === e).id", elem_id))
+
+
+def answer_to(trigger: int, *, n_inputs: int | None = None) -> Callable[[Any], bool]:
+    """A response predicate: the answer to an event of component ``trigger`` (``n_inputs``: only
+    the event with that many inputs, e.g. 1 for the queue refresh chained after an edit)."""
+    def _match(response: Any) -> bool:
+        if "/gradio_api/run/predict" not in response.url or response.request.method != "POST":
+            return False
+        try:
+            body = json.loads(response.request.post_data or "{}")
+        except ValueError:
+            return False
+        return body.get("trigger_id") == trigger and (n_inputs is None or len(body.get("data") or []) == n_inputs)
+
+    return _match
+
+
+def rendered(page: Any) -> None:
+    """Wait until the page has applied what it received: two animation frames."""
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
 
 def stroke(page: Any, points_xy: list[tuple[float, float]], steps: int = 4) -> None:

@@ -7,7 +7,6 @@ one server and store.
 from __future__ import annotations
 
 import json
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -17,23 +16,13 @@ import pytest
 
 from labeltool.record import LabelStatus
 from labeltool.store import Store
-from labeltool.store.labels import get_label
-from labeltool.store.videos import get_frame, get_video
-
+from labeltool.store.videos import get_video
+from tests.curate.builders import PASSWORD, label_at
 from tests.db import copy_db
 from tests.ui.browser import (
-    frame_index,
-    jump,
-    launch,
-    login,
-    open_paint,
-    overview_point,
-    shot,
-    stroke,
-    wait_frame,
-    wait_status,
+    answer_to, choose_video, frame_index, jump, login, open_paint, overview_point, rendered, settle_overview, shot,
+    stroke, trigger_id, wait_frame, wait_status, wait_tool,
 )
-from tests.ui.conftest import PASSWORD
 
 pytestmark = pytest.mark.browser
 
@@ -50,16 +39,6 @@ def live(ui_db: Path, tmp_path_factory: pytest.TempPathFactory):
     with ServerThread(store) as srv:
         yield srv, store
     store.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = launch(pw)
-        yield b
-        b.close()
 
 
 @pytest.fixture
@@ -82,27 +61,15 @@ def page_for(live, browser):
         ctx.close()
 
 
-def _label(store: Store, video: str, index: int, tool: str):
-    def _q(s):
-        v = get_video(s, video)
-        return get_label(s, get_frame(s, v.id, index).id, tool)
-
-    return store.read(_q)
-
-
-def _choose_video(page, name: str) -> None:
-    page.click("#lt-video input")
-    page.get_by_role("option", name=name).first.click()
-    page.wait_for_function("(n) => document.querySelector('#lt-header').innerText.includes(n)", arg=name, timeout=20_000)
 
 
 def test_resident_paints_erases_sets_tip_accepts_navigates_and_reloads(live, page_for):
     srv, store = live
     page = page_for("rita")
     shot(page, "01_resident_queue")
-    _choose_video(page, "Suturing_B001")
+    choose_video(page, "Suturing_B001")
     jump(page, 4)
-    before = _label(store, B, 4, "left")
+    before = label_at(store, B, 4, "left")
     ys, xs = np.nonzero(before.mask)
     shot(page, "02_frame_4")
 
@@ -112,18 +79,18 @@ def test_resident_paints_erases_sets_tip_accepts_navigates_and_reloads(live, pag
     stroke(page, [(300, 330), (360, 330), (420, 330)])
     msg = wait_status(page, r"left mask · saved")
     shot(page, "04_after_brush")
-    painted = _label(store, B, 4, "left")
+    painted = label_at(store, B, 4, "left")
     assert painted.mask[328:333, 310:410].mean() > 0.9, msg
     assert painted.status is LabelStatus.CORRECTED and painted.author == "rita"
 
     # eraser: rub out part of the painted stroke
     page.keyboard.press("e")
-    time.sleep(0.4)
+    wait_tool(page, "Erase")
     v_before = painted.version
     stroke(page, [(340, 320), (340, 340)], steps=6)
     page.wait_for_function("(v) => document.querySelector('#lt-chip-left').innerText.includes('v' + v)",
                            arg=v_before + 1, timeout=20_000)
-    erased = _label(store, B, 4, "left")
+    erased = label_at(store, B, 4, "left")
     assert erased.mask[326:335, 337:344].mean() < 0.2 and erased.mask[328:333, 380:400].mean() > 0.9
     shot(page, "05_after_eraser")
 
@@ -133,14 +100,14 @@ def test_resident_paints_erases_sets_tip_accepts_navigates_and_reloads(live, pag
     tx, ty = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
     page.mouse.click(*overview_point(page, tx, ty))
     wait_status(page, r"left tip · saved")
-    tipped = _label(store, B, 4, "left")
+    tipped = label_at(store, B, 4, "left")
     assert abs(tipped.tip_xy[0] - tx) <= 2 and abs(tipped.tip_xy[1] - ty) <= 2
     assert "tip_outside_mask" not in tipped.flags
 
     # accept with the keyboard
     page.keyboard.press("a")
     wait_status(page, r"left accepted · saved")
-    assert _label(store, B, 4, "left").status is LabelStatus.ACCEPTED
+    assert label_at(store, B, 4, "left").status is LabelStatus.ACCEPTED
     shot(page, "06_accepted")
 
     # navigate: next and previous
@@ -152,15 +119,15 @@ def test_resident_paints_erases_sets_tip_accepts_navigates_and_reloads(live, pag
     # reload: the page shows exactly what was stored, and undo still works
     page.reload()
     page.wait_for_selector("#lt-frameno", timeout=60_000)
-    _choose_video(page, "Suturing_B001")
+    choose_video(page, "Suturing_B001")
     jump(page, 4)
-    stored = _label(store, B, 4, "left")
+    stored = label_at(store, B, 4, "left")
     chip = page.inner_text("#lt-chip-left")
     assert "accepted" in chip and f"v{stored.version}" in chip and "human" in chip
     shot(page, "07_after_reload")
     page.keyboard.press("Control+z")
     wait_status(page, r"undo: left accept")
-    assert _label(store, B, 4, "left").status is LabelStatus.CORRECTED
+    assert label_at(store, B, 4, "left").status is LabelStatus.CORRECTED
     assert all(u.startswith(srv.url) or u.startswith(("data:", "blob:")) for u in page.requests_seen), \
         [u for u in page.requests_seen if not u.startswith(srv.url)]
 
@@ -169,26 +136,25 @@ def test_second_context_editing_the_same_label_gets_the_conflict_message(live, p
     _, store = live
     a, b = page_for("rita"), page_for("eve")
     for page in (a, b):
-        _choose_video(page, "Suturing_C001")
+        choose_video(page, "Suturing_C001")
         jump(page, 9)
         page.keyboard.press("2")  # the right tool
         page.wait_for_function("() => document.querySelector('#lt-tool input[value=right]').checked")
-    v0 = _label(store, C, 9, "right").version
+    v0 = label_at(store, C, 9, "right").version
     a.keyboard.press("t")
-    ys, xs = np.nonzero(_label(store, C, 9, "right").mask)
+    ys, xs = np.nonzero(label_at(store, C, 9, "right").mask)
     a.mouse.click(*overview_point(a, int(xs[0]), int(ys[0])))
     wait_status(a, r"right tip · saved")
-    time.sleep(0.3)
     b.keyboard.press("a")
     text = wait_status(b, r"not saved")
     shot(b, "08_conflict_second_context")
     assert "changed by rita" in text and "Showing the current version" in text and "not saved" in text
-    stored = _label(store, C, 9, "right")
+    stored = label_at(store, C, 9, "right")
     assert stored.version == v0 + 1 and stored.status is LabelStatus.CORRECTED and stored.author == "rita"
     assert f"v{stored.version}" in b.inner_text("#lt-chip-right")  # the current version is shown
     b.keyboard.press("a")  # now on the current version: accepted
     wait_status(b, r"right accepted · saved")
-    assert _label(store, C, 9, "right").status is LabelStatus.ACCEPTED
+    assert label_at(store, C, 9, "right").status is LabelStatus.ACCEPTED
 
 
 def test_resident_cannot_open_another_residents_video(live, page_for):
@@ -216,22 +182,24 @@ def test_refine_then_an_immediate_jump_ends_on_the_jumped_to_frame(live, page_fo
     drop the jump's answer nor let the refine's redraw frame 6; see tests/ui/test_screen.py)."""
     srv, store = live
     page = page_for("rita")
-    _choose_video(page, "Suturing_B001")
+    choose_video(page, "Suturing_B001")
     jump(page, 6)
-    ys, xs = np.nonzero(_label(store, B, 6, "left").mask)
+    ys, xs = np.nonzero(label_at(store, B, 6, "left").mask)
     page.keyboard.press("+")
     page.mouse.click(*overview_point(page, float(xs[len(xs) // 2]), float(ys[len(ys) // 2])))
     wait_status(page, r"press Refine")
-    page.keyboard.press("f")
-    page.locator("#lt-jump input").fill("9")
-    page.click("#lt-jump-go")
-    deadline = time.monotonic() + 30
-    while _label(store, B, 6, "left").status is not LabelStatus.CORRECTED and time.monotonic() < deadline:
-        time.sleep(0.05)  # the refine is saved on frame 6 (its status line may be overwritten at once)
-    assert _label(store, B, 6, "left").status is LabelStatus.CORRECTED
-    wait_frame(page, 9)
-    time.sleep(1.0)  # any answer still on its way has arrived
-    assert frame_index(page) == 9 and "9" in page.inner_text("#lt-header")
+    refine, go = trigger_id(page, "lt-refine"), trigger_id(page, "lt-jump-go")
+    with page.expect_response(answer_to(refine, n_inputs=1), timeout=60_000) as refreshed, \
+            page.expect_response(answer_to(refine, n_inputs=4), timeout=60_000) as refined, \
+            page.expect_response(answer_to(go), timeout=60_000) as jumped:
+        page.keyboard.press("f")
+        page.locator("#lt-jump input").fill("9")
+        page.click("#lt-jump-go")
+    assert refined.value.ok and jumped.value.ok and refreshed.value.ok  # every answer has arrived...
+    assert "mask refined (grabcut)" in refined.value.text()
+    assert label_at(store, B, 6, "left").status is LabelStatus.CORRECTED  # ...the refine saved on frame 6...
+    rendered(page)
+    assert frame_index(page) == 9 and "9" in page.inner_text("#lt-header")  # ...and the page shows frame 9
     # accepting the frame saves at once; the queue and progress bar follow in their own refresh
     done = int(page.get_attribute("#lt-progress", "data-done"))
     page.keyboard.press("Shift+A")
@@ -240,7 +208,7 @@ def test_refine_then_an_immediate_jump_ends_on_the_jumped_to_frame(live, page_fo
         " return p && Number(p.dataset.done) === d + 1 && !document.querySelector('#lt-queue tr[data-frame=\"9\"]'); }",
         arg=done, timeout=20_000,
     )
-    assert _label(store, B, 9, "left").status is LabelStatus.ACCEPTED
+    assert label_at(store, B, 9, "left").status is LabelStatus.ACCEPTED
 
 
 def test_lead_sees_every_video_and_the_dashboard_tab(live, page_for):
@@ -263,12 +231,12 @@ def test_stale_session_shows_a_clear_message_and_saves_nothing(live, page_for):
     page = page_for("remy")
     idx = int(page.get_attribute("#lt-frameno", "data-frame"))
     name = page.inner_text("#lt-header").split("\n")[0]
-    before = _label(store, name, idx, "left")
+    before = label_at(store, name, idx, "left")
     page.context.request.get(f"{live[0].url}/logout")  # the session is revoked server-side
     page.keyboard.press("a")
     page.wait_for_selector("#lt-session-banner", timeout=20_000)
     assert "session has expired" in page.inner_text("#lt-session-banner")
-    after = _label(store, name, idx, "left")
+    after = label_at(store, name, idx, "left")
     assert (after.version, after.status) == (before.version, before.status)
     shot(page, "11_stale_session")
 
@@ -356,8 +324,9 @@ def test_no_outbound_network_when_building_serving_and_loading_the_page(ui_db, t
             seen: list[str] = []
             page.on("request", lambda r: seen.append(r.url))
             login(page, srv.url, "leo", PASSWORD)
-            page.keyboard.press("n")
-            time.sleep(1.0)
+            start = frame_index(page)
+            settle_overview(page, lambda: page.keyboard.press("n"))
+            wait_frame(page, start + 1)
             ctx.close()
     finally:
         _WATCH["on"] = False

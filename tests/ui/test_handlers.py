@@ -6,14 +6,12 @@ import numpy as np
 import pytest
 
 from labeltool.record import LabelStatus
-from labeltool.store.labels import get_label
-from labeltool.store.videos import get_frame
-from labeltool.curate import login as auth
 from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.state import EditorState, PageState
 
-from tests.ui.conftest import PASSWORD
-from tests.ui.test_auth import gradio_request
+from tests.curate.builders import stored_label
+from tests.ui.requests import read_png as _read_png
+from tests.ui.requests import request_for
 
 B, D = "Suturing_B001", "Suturing_D001"
 
@@ -24,18 +22,11 @@ def handlers(ui_store):
 
 
 def _req(store, name):
-    return gradio_request(auth.login(store, name, PASSWORD)[0])
+    return request_for(store, name)
 
 
 def _stored(store, vid, index, tool):
-    return store.read(lambda s: get_label(s, get_frame(s, vid, index).id, tool))
-
-
-def _read_png(path):
-    import cv2
-
-    img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
-    return img[..., [2, 1, 0, 3]] if img.shape[2] == 4 else img[..., ::-1]
+    return stored_label(store, vid, index, tool)
 
 
 def test_load_lists_assigned_videos_sampled_first_and_hides_the_dashboard(ui_store, handlers, videos):

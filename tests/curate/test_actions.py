@@ -1,4 +1,4 @@
-"""The UI callbacks as plain functions over a real store (no browser)."""
+"""Every edit action as a plain function over a real store (no browser, no Gradio)."""
 
 from __future__ import annotations
 
@@ -11,12 +11,13 @@ from labeltool.store.videos import get_frame
 from labeltool.curate import actions
 from labeltool.curate.actions import ActionError
 from labeltool.curate.users import AccessDenied
+from tests.curate.builders import stored_label
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
 
 
 def _stored(store, video_id, index, tool, lane=0):
-    return store.read(lambda s: get_label(s, get_frame(s, video_id, index).id, tool, lane))
+    return stored_label(store, video_id, index, tool, lane)
 
 
 def test_load_view_shows_frame_labels_and_metadata(ui_store, users, videos):

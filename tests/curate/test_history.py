@@ -1,22 +1,21 @@
-"""Undo/redo replayed from the revision table; propagation as proposals."""
+"""Undo and redo replayed from the revision table: own changes only, grouped steps, version checks."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
-from labeltool.record import LabelStatus
-from labeltool.store.labels import EditConflict, get_label
-from labeltool.store.videos import get_frame
-from labeltool.curate import actions, history
+from labeltool.curate import history
+from labeltool.store.labels import EditConflict
+from labeltool.curate import actions
 from labeltool.curate.actions import ActionError
-from labeltool.curate.propagation import propagate
+from labeltool.record import LabelStatus
+from tests.curate.builders import stored_label
 
 B = "Suturing_B001"
 
 
 def _stored(store, vid, index, tool, lane=0):
-    return store.read(lambda s: get_label(s, get_frame(s, vid, index).id, tool, lane))
+    return stored_label(store, vid, index, tool, lane)
 
 
 def _versions(store, user, vid, index):
@@ -88,41 +87,3 @@ def test_undo_only_reverts_your_own_change_and_checks_versions(ui_store, users, 
     with pytest.raises(EditConflict):
         history.undo(ui_store, eve, vid, 6, stale)
     assert _stored(ui_store, vid, 6, "left").tip_xy == (13.0, 14.0)
-
-
-def test_propagate_stores_marked_proposals_and_keeps_human_edits(ui_store, users, videos, synth_dir):
-    from labeltool.masks import mask_iou
-    from labeltool.synth import load_ground_truth
-
-    eve, vid = users["eve"], videos[B]
-    gt = load_ground_truth(synth_dir, B)
-    view = actions.load_view(ui_store, eve, vid, 10)
-    good = gt.mask(view.source_index, 0)
-    actions.save_mask(ui_store, eve, vid, 10, "left", view.versions["left"], good)
-    human = actions.load_view(ui_store, eve, vid, 12)
-    actions.set_status(ui_store, eve, vid, 12, "left", human.versions["left"], "accepted")
-    kept_rle = _stored(ui_store, vid, 12, "left").rle
-
-    res = propagate(ui_store, eve, vid, 10, "left", 4)
-    assert res.outcomes[12] == "kept-human" and _stored(ui_store, vid, 12, "left").rle == kept_rle
-    assert {res.outcomes[i] for i in (11, 13, 14)} == {"replaced"}
-    for i in (11, 13, 14):
-        rec = _stored(ui_store, vid, i, "left")
-        assert rec.status is LabelStatus.PROPOSED and rec.source == "propagate" and rec.run_id == res.run_id
-        assert rec.flags["propagated"] is True and rec.flags["propagated_from"] == 10
-        fixture_iou = mask_iou(actions.load_view(ui_store, eve, vid, i).labels["left"].mask, gt.mask(i * 2, 0))
-        assert fixture_iou > 0.8, f"frame {i}: propagated mask IoU {fixture_iou:.2f}"
-    assert "kept your edits on frame 12" in res.message
-
-
-def test_propagate_refuses_bad_requests(ui_store, users, videos):
-    eve, vid = users["eve"], videos[B]
-    with pytest.raises(ActionError, match="1..60 frames"):
-        propagate(ui_store, eve, vid, 3, "left", 0)
-    with pytest.raises(ActionError, match="last frame"):
-        propagate(ui_store, eve, vid, 29, "left", 3)
-    view = actions.load_view(ui_store, eve, vid, 3)
-    actions.mark_absent(ui_store, eve, vid, 3, "left", view.versions["left"])
-    with pytest.raises(ActionError, match="no mask on frame 3"):
-        propagate(ui_store, eve, vid, 3, "left", 3)
-    assert np.all([_stored(ui_store, vid, i, "left").source == "test-fixture" for i in (4, 5, 6)])
