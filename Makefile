@@ -12,7 +12,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export YOLO_OFFLINE := 1
 
-.PHONY: setup sysdeps demo test bench clean
+.PHONY: setup sysdeps demo lint test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -37,6 +37,9 @@ sysdeps:
 
 demo: $(STAMP)
 	$(PY) -m labeltool.demo --dir $(DEMO)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
 
 test: $(STAMP) sysdeps
 	$(PY) -m pytest -q -p no:cacheprovider

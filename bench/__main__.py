@@ -12,7 +12,7 @@ os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("YOLO_OFFLINE", "1")
 
-from bench.common import format_table  # noqa: E402
+from bench.common import format_table
 
 
 def main(argv: list[str]) -> int:

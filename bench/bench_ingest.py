@@ -60,7 +60,7 @@ def run() -> list[Row]:
         for _ in range(300):
             fid = rng.choice(frame_ids)
             t0 = time.perf_counter()
-            store.read(lambda s: frame_rgb(s, fid))
+            store.read(lambda s, fid=fid: frame_rgb(s, fid))
             lat.append((time.perf_counter() - t0) * 1000)
         store.close()
     note = f"{len(videos_rows)} videos x 6 s, 30 fps source, one core for OpenCV"

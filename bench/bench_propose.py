@@ -23,7 +23,7 @@ from bench.common import Row, median
 N_VIDEOS, DURATION_S = 2, 4.0
 
 
-def _store_with_frames(tmp: Path):  # noqa: ANN202
+def _store_with_frames(tmp: Path):
     from labeltool.ingest import ingest_path
     from labeltool.store import Store
     from labeltool.synth import generate_dataset
@@ -35,7 +35,7 @@ def _store_with_frames(tmp: Path):  # noqa: ANN202
     return store
 
 
-def _decode_all(store) -> int:  # noqa: ANN001
+def _decode_all(store) -> int:
     from sqlalchemy import select
 
     from labeltool.store.models import FrameImage
@@ -44,7 +44,8 @@ def _decode_all(store) -> int:  # noqa: ANN001
     ids = store.read(lambda s: list(s.scalars(select(FrameImage.frame_id).order_by(FrameImage.frame_id))))
     for start in range(0, len(ids), 16):
         chunk = ids[start:start + 16]
-        blobs = store.read(lambda s: list(s.scalars(select(FrameImage.jpeg).where(FrameImage.frame_id.in_(chunk)))))
+        blobs = store.read(lambda s, chunk=chunk: list(s.scalars(
+            select(FrameImage.jpeg).where(FrameImage.frame_id.in_(chunk)))))
         for b in blobs:
             decode_jpeg_rgb(b)
     return len(ids)
@@ -101,7 +102,7 @@ def _foundation_rows(tmp: Path, device: str) -> list[Row]:
         if device == "cuda":
             torch.cuda.synchronize()
 
-    def timed(fn, reps: int) -> float:  # noqa: ANN001
+    def timed(fn, reps: int) -> float:
         fn()
         sync()
         out = []

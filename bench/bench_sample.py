@@ -27,7 +27,7 @@ FRAMES = 300
 SEEDS = 200
 
 
-def _build(path: Path):  # noqa: ANN202 - (Store, specs)
+def _build(path: Path):  # (Store, specs)
     from sqlalchemy import insert
 
     from labeltool.images import bgr_to_jpeg
@@ -148,7 +148,7 @@ def run() -> list[Row]:
     return rows
 
 
-def _edit_selected(store) -> None:  # noqa: ANN001
+def _edit_selected(store) -> None:
     """Residents correct the left tool of every selected frame (1,500 labels)."""
     from sqlalchemy import select
 

@@ -19,7 +19,12 @@ N_VIDEOS, DURATION_S = 2, 3.0
 
 def _tiny_model(out: Path) -> None:
     import torch
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
+    from transformers import (
+        DepthAnythingConfig,
+        DepthAnythingForDepthEstimation,
+        Dinov2Config,
+        DPTImageProcessor,
+    )
 
     backbone = Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
                             image_size=56, patch_size=14, out_indices=[1, 2], reshape_hidden_states=False,
@@ -35,7 +40,12 @@ def _tiny_model(out: Path) -> None:
 def depth_anything_v2_small(device: str, n_frames: int = 2) -> float:
     """Median seconds per 640x480 frame (preprocess + forward + resize back), random weights."""
     import torch
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
+    from transformers import (
+        DepthAnythingConfig,
+        DepthAnythingForDepthEstimation,
+        Dinov2Config,
+        DPTImageProcessor,
+    )
 
     backbone = Dinov2Config(hidden_size=384, num_hidden_layers=12, num_attention_heads=6, image_size=518,
                             patch_size=14, out_indices=[3, 6, 9, 12], reshape_hidden_states=False)
@@ -102,7 +112,8 @@ def run() -> list[Row]:
     ]
     cpu = depth_anything_v2_small("cpu")
     rows.append(Row("track3d", "Depth Anything V2-Small arch, random weights, CPU", cpu * 1000, "ms/frame",
-                    note=f"640x480 -> 518 px input, batch 1, {torch.get_num_threads()} threads; paper: Metric3D 28.2 ms on an A100"))
+                    note=f"640x480 -> 518 px input, batch 1, {torch.get_num_threads()} threads; "
+                         "paper: Metric3D 28.2 ms on an A100"))
     if torch.cuda.is_available():
         gpu = depth_anything_v2_small("cuda", n_frames=20)
         rows.append(Row("track3d", f"Depth Anything V2-Small arch, {torch.cuda.get_device_name(0)}", gpu * 1000,

@@ -47,14 +47,14 @@ def _editor(url: str, user_id: int, targets: list[tuple[int, str]], seconds: flo
         frame_id, tool = rng.choice(targets)
         counts.attempted += 1
         try:
-            current = store.read(lambda s: get_label(s, frame_id, tool))
+            current = store.read(lambda s, f=frame_id, t=tool: get_label(s, f, t))
             h, w = current.size_hw
             mask = np.zeros((h, w), bool)
             x0, y0 = rng.randrange(0, w - 20), rng.randrange(0, h - 20)
             mask[y0:y0 + rng.randrange(5, 20), x0:x0 + rng.randrange(5, 20)] = True
             edited = current.with_changes(mask=mask, status=LabelStatus.CORRECTED, source="human", score=None, tip_xy=None)
-            saved = store.write(lambda s: save_label(
-                s, edited, frame_id=frame_id, expected_version=current.version, user_id=user_id))
+            saved = store.write(lambda s, rec=edited, f=frame_id, v=current.version: save_label(
+                s, rec, frame_id=f, expected_version=v, user_id=user_id))
             acks.append((saved.label_id, saved.version, saved.rle["counts"]))
             counts.saved += 1
         except EditConflict:
@@ -64,7 +64,7 @@ def _editor(url: str, user_id: int, targets: list[tuple[int, str]], seconds: flo
                 counts.locked += 1
             else:
                 counts.errors += 1
-        except Exception:  # noqa: BLE001 - counted and reported, never hidden
+        except Exception:  # counted and reported, never hidden
             counts.errors += 1
     store.close()
     Path(out).write_text(json.dumps({"counts": asdict(counts), "acks": acks}))

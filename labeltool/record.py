@@ -165,17 +165,17 @@ class LabelRecord:
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_mask(cls, mask: np.ndarray, *, tool: str, **kwargs: Any) -> "LabelRecord":
+    def from_mask(cls, mask: np.ndarray, *, tool: str, **kwargs: Any) -> LabelRecord:
         """Build from a ``(H, W)`` bool/uint8 mask; box and area follow from the mask."""
         return cls(tool=tool, rle=mask_to_rle(mask), **kwargs)
 
     @classmethod
-    def absent(cls, *, tool: str, size_hw: tuple[int, int], **kwargs: Any) -> "LabelRecord":
+    def absent(cls, *, tool: str, size_hw: tuple[int, int], **kwargs: Any) -> LabelRecord:
         """A label for a tool that is not in the frame (empty mask, no tip)."""
         kwargs.setdefault("visible", False)
         return cls.from_mask(np.zeros(size_hw, dtype=bool), tool=tool, tip_xy=None, **kwargs)
 
-    def with_changes(self, **changes: Any) -> "LabelRecord":
+    def with_changes(self, **changes: Any) -> LabelRecord:
         """A validated copy with some fields replaced (``mask=`` re-encodes the RLE)."""
         if "mask" in changes:
             changes["rle"] = mask_to_rle(changes.pop("mask"))
@@ -227,7 +227,7 @@ class LabelRecord:
         }
 
     @classmethod
-    def from_payload(cls, payload: dict[str, Any], **kwargs: Any) -> "LabelRecord":
+    def from_payload(cls, payload: dict[str, Any], **kwargs: Any) -> LabelRecord:
         tip = payload.get("tip_xy")
         return cls(
             tool=payload["tool"],

@@ -14,12 +14,12 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 os.environ.setdefault("YOLO_OFFLINE", "1")
 
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
-import pytest  # noqa: E402
+import pytest
 
-from labeltool.store import Store  # noqa: E402
-from tests.db import built_db, private_store  # noqa: E402
+from labeltool.store import Store
+from tests.db import built_db, private_store
 
 SYNTH_SEED = 11  # a seed no proposer was tuned on
 

@@ -20,7 +20,7 @@ from labeltool.store.labels import apply_proposal, save_label
 from labeltool.store.models import Assignment, Run
 from labeltool.store.users import add_user
 from labeltool.store.videos import insert_video
-from tests.sample.builders import H, W, VideoSpec, new_video, tool_mask
+from tests.sample.builders import H, VideoSpec, W, new_video, tool_mask
 
 P, C, A, R, X = (LabelStatus.PROPOSED, LabelStatus.CORRECTED, LabelStatus.ACCEPTED, LabelStatus.REJECTED,
                  LabelStatus.ABSENT)
@@ -87,14 +87,14 @@ def test_queue_progress_dashboard_and_export_agree_on_done(every_status: Store, 
     import gradio as gr
     from starlette.requests import Request
 
-    from labeltool.export import ExportOptions, export_dataset
-    from labeltool.review.progress import STATUS_COLUMNS
     from labeltool.curate.login import login
     from labeltool.curate.queue import frame_items, visible_videos
     from labeltool.curate.users import SessionUser
+    from labeltool.export import ExportOptions, export_dataset
+    from labeltool.review.progress import STATUS_COLUMNS
+    from labeltool.ui.auth import SESSION_COOKIE
     from labeltool.ui.dashboard import SHOWN, dashboard_outputs
     from labeltool.ui.views import queue_rows
-    from labeltool.ui.auth import SESSION_COOKIE
 
     store = every_status
     done_frames = {i for i, st in STATUSES.items() if frame_done(dict(zip(TOOLS, st)))}

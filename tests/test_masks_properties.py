@@ -1,8 +1,7 @@
 """Property-based checks of the RLE helpers every package relies on."""
 
 import numpy as np
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from labeltool.masks import mask_iou, mask_to_rle, mask_to_xyxy, rle_area, rle_iou, rle_to_mask, rle_to_xyxy

@@ -51,8 +51,10 @@ def test_bad_masks_are_refused_with_the_fix():
 
 
 def test_iou_helpers_agree():
-    a = np.zeros((20, 20), bool); a[0:10, 0:10] = True
-    b = np.zeros((20, 20), bool); b[5:15, 5:15] = True
+    a = np.zeros((20, 20), bool)
+    a[0:10, 0:10] = True
+    b = np.zeros((20, 20), bool)
+    b[5:15, 5:15] = True
     assert mask_iou(a, b) == pytest.approx(25 / 175)
     assert rle_iou(mask_to_rle(a), mask_to_rle(b)) == pytest.approx(25 / 175)
     empty = np.zeros((20, 20), bool)

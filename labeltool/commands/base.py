@@ -19,7 +19,7 @@ USER_ERRORS: tuple[type[BaseException], ...] = (StoreError, InputError, FileNotF
 class LabeltoolGroup(click.Group):
     """Turns the library's user errors into one-line ``Error: ...`` messages."""
 
-    def invoke(self, ctx: click.Context):  # noqa: ANN201
+    def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except USER_ERRORS as exc:

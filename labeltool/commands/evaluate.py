@@ -37,11 +37,10 @@ from labeltool.commands.base import StoreRef, cli, pass_store
 @click.option("--batch-size", default=None, type=int, help="Frames per depth-model batch.")
 @click.option("--no-plots", is_flag=True, help="Skip the trajectory PNGs.")
 @pass_store
-def evaluate(ref: StoreRef, out_dir: Path, labels: tuple[str, ...], videos: str | None, no_plots: bool, **kw) -> None:  # noqa: ANN003
+def evaluate(ref: StoreRef, out_dir: Path, labels: tuple[str, ...], videos: str | None, no_plots: bool, **kw) -> None:
     """Score 3D tooltip tracks (labels + depth + R|t fit) against the kinematics."""
     from labeltool.track3d.errors import EvaluationError
-    from labeltool.track3d.evaluate import EvalOptions
-    from labeltool.track3d.evaluate import evaluate as run_evaluation
+    from labeltool.track3d.evaluate import EvalOptions, evaluate as run_evaluation
     from labeltool.track3d.report import evaluation_to_table, save_report
 
     if out_dir.exists() and not out_dir.is_dir():

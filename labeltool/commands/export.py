@@ -11,7 +11,7 @@ from labeltool.commands.base import StoreRef, cli, pass_store
 from labeltool.record import LabelStatus
 
 
-def _export_options(fn):  # noqa: ANN001, ANN202 - click decorator
+def _export_options(fn):  # click decorator
     """Options shared by ``export yolo``, ``export yolo-pose`` and ``export coco``."""
     decorators = [
         click.argument("out", type=click.Path(path_type=Path)),
@@ -65,20 +65,20 @@ def export() -> None:
 
 @export.command("yolo")
 @_export_options
-def export_yolo(ref: StoreRef, **kwargs) -> None:  # noqa: ANN003
+def export_yolo(ref: StoreRef, **kwargs) -> None:
     """YOLO-seg dataset (ultralytics): one polygon row per tool instance, data.yaml, images."""
     _run_export(ref, "yolo", **kwargs)
 
 
 @export.command("yolo-pose")
 @_export_options
-def export_yolo_pose(ref: StoreRef, **kwargs) -> None:  # noqa: ANN003
+def export_yolo_pose(ref: StoreRef, **kwargs) -> None:
     """YOLO-pose dataset: box and tooltip keypoint per tool instance."""
     _run_export(ref, "yolo-pose", **kwargs)
 
 
 @export.command("coco")
 @_export_options
-def export_coco(ref: StoreRef, **kwargs) -> None:  # noqa: ANN003
+def export_coco(ref: StoreRef, **kwargs) -> None:
     """COCO instances JSON per split: compressed RLE, pixel areas, tip keypoints."""
     _run_export(ref, "coco", **kwargs)

@@ -27,7 +27,7 @@ from labeltool.commands.base import StoreRef, cli, pass_store
 @click.option("--max-frames", type=click.IntRange(1), default=None, help="Stop after this many frames.")
 @pass_store
 def propose(ref: StoreRef, name: str, videos: tuple[str, ...], new_run: bool, max_frames: int | None,
-            **options) -> None:  # noqa: ANN003
+            **options) -> None:
     """Propose masks and tooltips for every frame not yet done by this run."""
     from labeltool.propose.registry import build_proposer
     from labeltool.propose.runner import run_proposer

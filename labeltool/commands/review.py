@@ -97,7 +97,8 @@ def assign(ref: StoreRef, residents: str, lane: int, batch: str | None, video: s
 @cli.command()
 @click.option("--json", "as_json", is_flag=True, help="Print the whole report as JSON.")
 @click.option("--csv", "csv_dir", type=click.Path(path_type=Path), default=None, help="Write every table as DIR/<table>.csv.")
-@click.option("--charts", "charts_dir", type=click.Path(path_type=Path), default=None, help="Write the charts as DIR/<chart>.png.")
+@click.option("--charts", "charts_dir", type=click.Path(path_type=Path), default=None,
+              help="Write the charts as DIR/<chart>.png.")
 @pass_store
 def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Path | None) -> None:
     """Annotation progress, throughput, label quality and inter-annotator agreement."""

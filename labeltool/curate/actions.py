@@ -24,7 +24,14 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from labeltool.curate.frames import FrameCache, FrameView, current_record, current_records, frame_with_video, load_view
+from labeltool.curate.frames import (
+    FrameCache,
+    FrameView,
+    current_record,
+    current_records,
+    frame_with_video,
+    load_view,
+)
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import HUMAN_SOURCE, NO_SOURCE, TOOLS, LabelRecord, LabelStatus, check_tool
@@ -165,7 +172,8 @@ def set_tip(
         if tip is not None:
             h, w = cur.size_hw
             if not (np.isfinite(tip[0]) and np.isfinite(tip[1]) and 0 <= tip[0] < w and 0 <= tip[1] < h):
-                raise ActionError(f"the click at ({tip[0]:.0f}, {tip[1]:.0f}) is outside the {w}x{h} frame; click inside the image")
+                raise ActionError(
+                    f"the click at ({tip[0]:.0f}, {tip[1]:.0f}) is outside the {w}x{h} frame; click inside the image")
         if cur.tip_xy == tip:
             return cur
         return _human_edit(cur, tip_xy=tip, visible=tip is not None or not cur.is_empty)
@@ -197,7 +205,8 @@ def _decide(cur: LabelRecord, status: LabelStatus) -> LabelRecord:
         if cur.status is LabelStatus.ABSENT:
             return cur
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
-        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN_SOURCE, score=None, flags=flags)
+        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN_SOURCE,
+                                score=None, flags=flags)
     return cur.with_changes(status=status)
 
 
@@ -280,4 +289,5 @@ def refine_with_points(
     except RefineError as exc:
         raise ActionError(str(exc)) from None
     result = save_mask(store, user, video_id, frame_index, tool, expected_version, mask, action="refine")
-    return EditResult(result.records, result.changed, result.message.replace("mask", f"mask refined ({refiner.name})", 1), result.warnings)
+    message = result.message.replace("mask", f"mask refined ({refiner.name})", 1)
+    return EditResult(result.records, result.changed, message, result.warnings)

@@ -78,7 +78,9 @@ def _user_name(session: Session, user_id: int | None) -> str:
     return user_name(session, user_id) or "a proposer"
 
 
-def _step(store: Store, user: SessionUser, video_id: int, frame_index: int, versions: Mapping[str, int], *, redo: bool) -> EditResult:
+def _step(
+    store: Store, user: SessionUser, video_id: int, frame_index: int, versions: Mapping[str, int], *, redo: bool,
+) -> EditResult:
     expected = check_versions(versions)
     verb = "redo" if redo else "undo"
 

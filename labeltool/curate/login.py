@@ -22,8 +22,7 @@ from datetime import datetime, timedelta
 from typing import Any
 
 from labeltool.curate.users import SessionUser
-from labeltool.store import Store, StoreError
-from labeltool.store import users as user_rows
+from labeltool.store import Store, StoreError, users as user_rows
 from labeltool.store.models import utcnow
 
 SESSION_TTL = timedelta(hours=12)
@@ -81,7 +80,8 @@ def login(store: Store, name: str, password: str, *, ttl: timedelta = SESSION_TT
     who = store.write(_record)
     if who is None:
         left = MAX_FAILURES - failures - 1
-        hint = f" ({left} tr{'y' if left == 1 else 'ies'} left before a {int(FAILURE_WINDOW.total_seconds() // 60)}-minute pause)" if left < 3 else ""
+        pause_min = int(FAILURE_WINDOW.total_seconds() // 60)
+        hint = f" ({left} tr{'y' if left == 1 else 'ies'} left before a {pause_min}-minute pause)" if left < 3 else ""
         raise AuthError(f"wrong user name or password{hint}; check both and try again, or ask a lead to reset your password")
     return token, who
 

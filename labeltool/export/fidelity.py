@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from labeltool.export.selection import ExportError, ExportItem
 from labeltool.export.polygons import polygon_to_crop
+from labeltool.export.selection import ExportError, ExportItem
 from labeltool.export.yolo import pose_row_to_box_tip, seg_row_to_polygon
 from labeltool.masks import mask_iou, rle_to_mask
 from labeltool.record import LabelRecord

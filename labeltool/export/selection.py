@@ -24,7 +24,6 @@ from __future__ import annotations
 import re
 from collections import Counter
 from dataclasses import dataclass, field
-
 from typing import TYPE_CHECKING
 
 from labeltool.record import TOOLS, LabelRecord, LabelStatus

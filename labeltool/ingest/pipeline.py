@@ -19,8 +19,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from labeltool.ingest.jigsaws import InputError, VideoSource, check_file_name, discover, load_kinematics
 from labeltool.images import bgr_to_jpeg
+from labeltool.ingest.jigsaws import InputError, VideoSource, check_file_name, discover, load_kinematics
 from labeltool.ingest.video import MAX_PIXELS, downsample_step, file_sha256, iter_frames, probe
 from labeltool.store import Store, StoreError
 from labeltool.store.videos import NewFrame, NewVideo, insert_video, video_by_hash
@@ -158,13 +158,13 @@ def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) 
         videos_bar.set_postfix_str(source.name)
         try:
             digest = file_sha256(source.path)
-            existing = store.read(lambda s: video_by_hash(s, digest))
+            existing = store.read(lambda s, digest=digest: video_by_hash(s, digest))
             if existing is not None:
                 summary.skipped.append(source.name)
                 continue
             with tqdm(desc=source.name, unit="frame", leave=False, disable=not options.progress) as bar:
                 new = prepare_video(source, options, content_hash=digest, bar=bar)
-            store.write(lambda s: insert_video(s, new))
+            store.write(lambda s, new=new: insert_video(s, new))
             if new.kinematics_note:
                 summary.warnings.append(f"{source.name}: {new.kinematics_note}")
             summary.added.append(source.name)

@@ -114,7 +114,7 @@ class Proposer(ABC):
 
     # -- building -------------------------------------------------------------------------
     @classmethod
-    def build(cls, **options: Any) -> "Proposer":
+    def build(cls, **options: Any) -> Proposer:
         """Validate options and load whatever the proposer needs (models, weights)."""
         return cls(**options)
 
@@ -142,8 +142,8 @@ class Proposer(ABC):
             self._prev[tool] = (None if rec.is_empty else rec.mask, rec.tip_xy)
         self.reset_state(previous)
 
-    def reset_state(self, previous: FrameLabels | None) -> None:
-        """Hook for subclasses with their own temporal state."""
+    def reset_state(self, previous: FrameLabels | None) -> None:  # noqa: B027 - an optional hook
+        """Hook for subclasses with their own temporal state (a no-op by default)."""
 
     def propose(self, frames: Frames) -> Iterator[tuple[int, FrameLabels]]:
         """Yield ``(frame_index, {tool: LabelRecord})`` for every frame, in order."""

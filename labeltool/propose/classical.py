@@ -20,8 +20,8 @@ the frame (half size by default, for speed); masks are scaled back smoothly. Per
    kept only where they are at least ``wire_frac`` as thick as the thickest one (the jaws;
    the needle's wire is ~0.36 of a jaw) and survive an opening by a line ``line_frac`` shaft
    radii long along the wrist axis (a jaw runs along it; a needle held in the jaws crosses
-   it). What is left must hang off the shaft and clevis. A region entering from the border thinner than ``min_shaft_px`` (radius) is
-   thread or wire, not a tool.
+   it). What is left must hang off the shaft and clevis. A region entering from the border
+   thinner than ``min_shaft_px`` (radius) is thread or wire, not a tool.
 3. **Left / right** (:func:`~labeltool.propose.instruments.assign_tools`): a region that covers both tools' previous
    masks (they touch or cross) is split by the nearer previous shaft axis; one whose
    border contacts form two clusters far apart by a watershed from the two entries.

@@ -71,7 +71,7 @@ class FlorenceDetector:
     def from_pretrained(
         cls, model_id_or_dir: str = DEFAULT_FLORENCE, device: str = "auto", *, half: bool | None = None,
         num_beams: int = 3, max_new_tokens: int = 256,
-    ) -> "FlorenceDetector":
+    ) -> FlorenceDetector:
         from transformers import Florence2ForConditionalGeneration, Florence2Processor
 
         dev = resolve_device(device)

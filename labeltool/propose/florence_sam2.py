@@ -98,7 +98,7 @@ class FlorenceSam2Proposer(Proposer):
         self.rules = BoxRules()
 
     @classmethod
-    def build(cls, **options: Any) -> "FlorenceSam2Proposer":
+    def build(cls, **options: Any) -> FlorenceSam2Proposer:
         """Load Florence-2 and SAM 2 (hub ids or local folders) onto the device."""
         self = cls(**options)
         o = self.options
@@ -193,7 +193,7 @@ class FlorenceSam2Proposer(Proposer):
         detections = self.detector.detect(frames, self.options["prompt"])
         encoded = self.segmenter.embed(frames)
         out = []
-        for (index, rgb), dets, image in zip(batch, detections, encoded):
+        for (_index, rgb), dets, image in zip(batch, detections, encoded):
             h, w = rgb.shape[:2]
             boxes = self._choose_boxes(dets, (w, h))
             self.segmenter.use_image(image)

@@ -48,7 +48,7 @@ def resolve_device(device: str = "auto") -> str:
     return device
 
 
-def resolve_dtype(device: str, half: bool | None, *, prefer: str = "float16"):  # noqa: ANN201 - torch.dtype
+def resolve_dtype(device: str, half: bool | None, *, prefer: str = "float16"):  # torch.dtype
     """float32 on CPU; on CUDA ``prefer`` (float16 / bfloat16) unless ``half`` is False."""
     import torch
 

@@ -94,7 +94,8 @@ def find_run(session: Session, proposer: Proposer) -> Run | None:
     """The newest run with the same proposer, params, model ids and prompt."""
     ident = run_identity(proposer)
     for run in runs.runs_of(session, proposer.name):
-        if (run.params or {}) == ident["params"] and (run.model_ids or {}) == ident["model_ids"] and run.prompt == ident["prompt"]:
+        same = (run.params or {}) == ident["params"] and (run.model_ids or {}) == ident["model_ids"]
+        if same and run.prompt == ident["prompt"]:
             return run
     return None
 
@@ -144,7 +145,7 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
     order = [fid for fid, _ in block]
     for start in range(0, len(order), READ_CHUNK):
         chunk = order[start:start + READ_CHUNK]
-        blobs = store.read(lambda s: frame_jpegs(s, chunk))
+        blobs = store.read(lambda s, chunk=chunk: frame_jpegs(s, chunk))
         for fid in chunk:
             yield ids[fid], decode_jpeg_rgb(blobs[fid])
 
@@ -198,14 +199,15 @@ def run_proposer(
         while (claim := claims.claim_next(store, run_id, list(videos_by_id), worker, claim_ttl_s)) is not None:
             held = claim
             video = videos_by_id[claim.video_id]
-            todo = store.read(lambda s: frames_to_do(s, run_id, video.id))
+            todo = store.read(lambda s, vid=video.id: frames_to_do(s, run_id, vid))
             info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
                              fps=video.stored_fps, frame_count=video.frame_count)
             for block in _contiguous(todo):
                 if max_frames is not None and summary.frames_done >= max_frames:
                     break
                 first = block[0][1]
-                proposer.start_video(info, store.read(lambda s: previous_labels(s, run_id, video.id, first - 1)))
+                before = store.read(lambda s, vid=video.id, i=first - 1: previous_labels(s, run_id, vid, i))
+                proposer.start_video(info, before)
                 frame_ids = {idx: fid for fid, idx in block}
                 for index, labels in proposer.propose(_decoded(store, block)):
                     summary.outcomes.update(_write_frame(store, run_id, frame_ids[index], labels))

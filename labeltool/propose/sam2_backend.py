@@ -59,7 +59,7 @@ class Sam2Segmenter:
     @classmethod
     def from_pretrained(
         cls, model_id_or_dir: str = DEFAULT_SAM2, device: str = "auto", *, half: bool | None = None
-    ) -> "Sam2Segmenter":
+    ) -> Sam2Segmenter:
         """Load ``Sam2Model`` + ``Sam2Processor`` from a hub id or a local folder."""
         from transformers import Sam2Model, Sam2Processor
         from transformers.utils import logging as hf_logging
@@ -157,7 +157,7 @@ class Sam2Segmenter:
         return masks, scores
 
     # -- video ----------------------------------------------------------------------------
-    def tracker(self) -> "Sam2VideoTracker":
+    def tracker(self) -> Sam2VideoTracker:
         """A streaming video tracker on the same checkpoint (loaded on first use)."""
         if self._tracker is None:
             self._tracker = Sam2VideoTracker.from_pretrained(self.model_id, self.device, dtype=self.dtype)
@@ -189,7 +189,7 @@ class Sam2VideoTracker:
         self._obj_ids: list[int] = []
 
     @classmethod
-    def from_pretrained(cls, model_id_or_dir: str = DEFAULT_SAM2, device: str = "auto", *, dtype: Any = None) -> "Sam2VideoTracker":
+    def from_pretrained(cls, model_id_or_dir: str = DEFAULT_SAM2, device: str = "auto", *, dtype: Any = None) -> Sam2VideoTracker:
         from transformers import Sam2VideoModel, Sam2VideoProcessor
 
         dev = resolve_device(device)

@@ -35,7 +35,7 @@ _CORPUS = [
 ]
 
 
-def _tokenizer(out: Path):  # noqa: ANN202 - a transformers tokenizer
+def _tokenizer(out: Path):  # a transformers tokenizer
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, processors, trainers
     from transformers import AutoTokenizer, PreTrainedTokenizerFast
 
@@ -57,7 +57,7 @@ def _tokenizer(out: Path):  # noqa: ANN202 - a transformers tokenizer
     return AutoTokenizer.from_pretrained(out)
 
 
-def florence_config(size: str, tokenizer):  # noqa: ANN001, ANN201
+def florence_config(size: str, tokenizer):
     from transformers import Florence2Config
 
     ids = {"bos_token_id": tokenizer.bos_token_id, "eos_token_id": tokenizer.eos_token_id,
@@ -81,7 +81,7 @@ def florence_config(size: str, tokenizer):  # noqa: ANN001, ANN201
                            image_token_id=tokenizer.image_token_id)
 
 
-def save_florence(out: Path, *, size: str = "tiny", seed: int = 0, save_model: bool = True):  # noqa: ANN201
+def save_florence(out: Path, *, size: str = "tiny", seed: int = 0, save_model: bool = True):
     """Write a Florence-2 folder; returns ``(model, processor)``.
 
     ``save_model=False`` writes only the processor and tokenizer (benchmarks keep the
@@ -145,7 +145,7 @@ def teach_florence(out: Path, frames_rgb: Sequence[np.ndarray], answer: str, *, 
     model.save_pretrained(out)
 
 
-def sam2_config(size: str):  # noqa: ANN201
+def sam2_config(size: str):
     from transformers import Sam2VideoConfig
 
     if size == "hiera-tiny":  # facebook/sam2.1-hiera-tiny
@@ -171,7 +171,7 @@ def sam2_config(size: str):  # noqa: ANN201
     )
 
 
-def save_sam2(out: Path, *, size: str = "tiny", seed: int = 0, save_model: bool = True):  # noqa: ANN201
+def save_sam2(out: Path, *, size: str = "tiny", seed: int = 0, save_model: bool = True):
     """Write a SAM 2 (video) folder that loads as ``Sam2Model`` and ``Sam2VideoModel``."""
     import torch
     from transformers import Sam2ImageProcessor, Sam2VideoModel, Sam2VideoProcessor
@@ -181,7 +181,8 @@ def save_sam2(out: Path, *, size: str = "tiny", seed: int = 0, save_model: bool 
     torch.manual_seed(seed)
     model = Sam2VideoModel(sam2_config(size)).eval()
     processor = Sam2VideoProcessor(
-        image_processor=Sam2ImageProcessor(size={"height": side, "width": side}, mask_size={"height": side // 4, "width": side // 4}),
+        image_processor=Sam2ImageProcessor(size={"height": side, "width": side},
+                                           mask_size={"height": side // 4, "width": side // 4}),
         video_processor=Sam2VideoVideoProcessor(size={"height": side, "width": side}),
     )
     if save_model:

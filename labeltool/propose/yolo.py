@@ -63,7 +63,7 @@ class YoloProposer(Proposer):
         self._revision: str | None = None
 
     @classmethod
-    def build(cls, **options: Any) -> "YoloProposer":
+    def build(cls, **options: Any) -> YoloProposer:
         self = cls(**options)
         path = Path(self.options["weights"])
         if not path.is_file():

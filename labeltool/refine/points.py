@@ -191,7 +191,7 @@ class Sam2Refiner:
         self._key: Any = None
 
     @classmethod
-    def from_pretrained(cls, model_id_or_dir: str, device: str = "auto") -> "Sam2Refiner":
+    def from_pretrained(cls, model_id_or_dir: str, device: str = "auto") -> Sam2Refiner:
         from labeltool.propose.sam2_backend import Sam2Segmenter
 
         return cls(Sam2Segmenter.from_pretrained(model_id_or_dir, device))

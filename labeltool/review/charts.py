@@ -24,13 +24,13 @@ def _segment(row: dict, key: str) -> int:
     return row["to_do"] - row["corrected"] if key == "untouched" else row[key]
 
 
-def _figure(size_wh: tuple[float, float]):  # noqa: ANN202 - matplotlib Figure
+def _figure(size_wh: tuple[float, float]):  # matplotlib Figure
     from matplotlib.figure import Figure
 
     return Figure(figsize=size_wh, dpi=100, layout="constrained")
 
 
-def progress_figure(video_rows: Sequence[dict]):  # noqa: ANN201
+def progress_figure(video_rows: Sequence[dict]):
     rows = list(video_rows)
     fig = _figure((7.0, max(1.6, 0.35 * len(rows) + 1.0)))
     ax = fig.add_subplot()
@@ -52,7 +52,7 @@ def progress_figure(video_rows: Sequence[dict]):  # noqa: ANN201
     return fig
 
 
-def correction_figure(correction_rows: Sequence[dict]):  # noqa: ANN201
+def correction_figure(correction_rows: Sequence[dict]):
     fig = _figure((7.0, 2.8))
     ax1, ax2 = fig.subplots(1, 2)
     sizes = [r["correction"] for r in correction_rows]
@@ -72,7 +72,7 @@ def correction_figure(correction_rows: Sequence[dict]):  # noqa: ANN201
     return fig
 
 
-def throughput_figure(throughput_rows: Sequence[dict]):  # noqa: ANN201
+def throughput_figure(throughput_rows: Sequence[dict]):
     """Grouped bars: frames changed per user in each clock hour that saw any work."""
     from matplotlib.ticker import MaxNLocator
 

@@ -1,8 +1,9 @@
 """Label quality: how far people moved the zero-shot labels, and how far two people agree (pure).
 
 **Corrections.** For every curated (lane 0) label whose mask is a person's
-(``LabelStatus.HUMAN_MASK``: ``corrected``, ``accepted`` or ``absent``), compare the *first proposal* (the ``after`` of the label's first
-``propose`` revision, else the earliest stored proposal for that frame and tool) with the
+(``LabelStatus.HUMAN_MASK``: ``corrected``, ``accepted`` or ``absent``), compare the *first
+proposal* (the ``after`` of the label's first ``propose`` revision, else the earliest stored
+proposal for that frame and tool) with the
 current human label: mask IoU (two empty masks agree: 1.0) and tip displacement in pixels
 (only when both have a tip). ``rejected`` labels are left out: their mask is not a human one.
 ``correction = 1 - IoU``; a label is *unchanged* when IoU is 1 and the tip did not move.

@@ -9,24 +9,45 @@ video, overall) and the per-label ``corrections`` / ``agreements`` rows behind t
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from labeltool.record import LabelStatus
 from labeltool.review.progress import (
-    STATUS_COLUMNS, AssignmentFact, LabelFact, RevisionFact, resident_progress, throughput,
-    throughput_summary, video_progress, work_sets,
+    STATUS_COLUMNS,
+    AssignmentFact,
+    LabelFact,
+    RevisionFact,
+    resident_progress,
+    throughput,
+    throughput_summary,
+    video_progress,
+    work_sets,
 )
 from labeltool.review.quality import (
-    COMPARED, AgreementFact, CorrectionFact, agreements_to_rows, corrections_to_rows, summarise,
+    COMPARED,
+    AgreementFact,
+    CorrectionFact,
+    agreements_to_rows,
+    corrections_to_rows,
+    summarise,
 )
-from labeltool.record import LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import record_from_row
 from labeltool.store.models import (
-    Assignment, Frame, FrameSelection, Label, Proposal, Revision, Run, SamplingDecision, User, Video,
+    Assignment,
+    Frame,
+    FrameSelection,
+    Label,
+    Proposal,
+    Revision,
+    Run,
+    SamplingDecision,
+    User,
+    Video,
 )
 
 UNSAMPLED = "unsampled"
@@ -176,7 +197,7 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
     corrections = corrections_to_rows(facts["corrections"])
     agreements = agreements_to_rows(facts["agreements"])
     return {
-        "generated_at": (now or datetime.now(timezone.utc)).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "generated_at": (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "totals": _totals(videos),
         "videos": videos,
         "residents": residents,

@@ -11,7 +11,7 @@ or not, excluded ones included, each with its stratum and a reason dict), one
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import func, select
@@ -21,8 +21,14 @@ from labeltool.record import LabelStatus
 from labeltool.sample.allocate import Candidate, pick_videos, split_videos
 from labeltool.sample.frames import FramePick, pick_frames
 from labeltool.sample.strata import (
-    FACTORS, Difficulty, ProposalSignal, choose_levels, quantile_bins,
-    signals_to_difficulty, signals_to_frame_difficulty, stratum_key,
+    FACTORS,
+    Difficulty,
+    ProposalSignal,
+    choose_levels,
+    quantile_bins,
+    signals_to_difficulty,
+    signals_to_frame_difficulty,
+    stratum_key,
 )
 from labeltool.store import Store, StoreError
 from labeltool.store.models import Frame, FrameSelection, Label, Proposal, Run, SamplingDecision, Video
@@ -116,7 +122,7 @@ class SamplePlan:
 
 
 def default_batch_name(seed: int) -> str:
-    return f"sample-s{seed}-{datetime.now(timezone.utc):%Y%m%d-%H%M%S}"
+    return f"sample-s{seed}-{datetime.now(UTC):%Y%m%d-%H%M%S}"
 
 
 # -- reads ----------------------------------------------------------------------------------
@@ -271,7 +277,7 @@ def _spread_key(d: VideoDecision, levels: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(value[f] for f in FACTORS if f not in levels)
 
 
-def _progress(items: list, enabled: bool, desc: str):  # noqa: ANN202 - list or tqdm
+def _progress(items: list, enabled: bool, desc: str):  # list or tqdm
     if not enabled:
         return items
     from tqdm import tqdm

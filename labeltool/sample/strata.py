@@ -60,7 +60,7 @@ class ProposalSignal:
     @classmethod
     def from_flags(
         cls, *, frame_index: int, tool: str, score: float | None, flags: Mapping[str, Any] | None
-    ) -> "ProposalSignal":
+    ) -> ProposalSignal:
         flags = flags or {}
         return cls(
             frame_index=int(frame_index),

@@ -15,7 +15,7 @@ and tool), so a rerun never duplicates and a human edit is never replaced by a p
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import (
@@ -35,7 +35,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
 def utcnow() -> datetime:
-    return datetime.now(timezone.utc).replace(tzinfo=None)
+    return datetime.now(UTC).replace(tzinfo=None)
 
 
 class Base(DeclarativeBase):
@@ -105,7 +105,7 @@ class Video(Base):
     camera: Mapped[dict[str, Any] | None] = mapped_column(JSON)  # fx, fy, cx, cy if known
     ingested_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
 
-    frames: Mapped[list["Frame"]] = relationship(back_populates="video", order_by="Frame.index")
+    frames: Mapped[list[Frame]] = relationship(back_populates="video", order_by="Frame.index")
 
 
 class Frame(Base):

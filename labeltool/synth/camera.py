@@ -61,7 +61,7 @@ class CameraModel:
             inv = np.where(z > 0, 1.0 / z, np.nan)
         return np.stack([self.fx * p[..., 0] * inv + self.cx, self.fy * p[..., 1] * inv + self.cy], -1)
 
-    def scaled(self, size_wh: tuple[int, int]) -> "CameraModel":
+    def scaled(self, size_wh: tuple[int, int]) -> CameraModel:
         """The same camera for the image resized to ``size_wh`` (pixel-centre convention)."""
         w, h = (int(s) for s in size_wh)
         if w <= 0 or h <= 0:

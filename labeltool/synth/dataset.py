@@ -22,13 +22,28 @@ from labeltool.synth.camera import CameraModel, sample_camera
 from labeltool.synth.geometry import ray_capsule_hits, unit
 from labeltool.synth.ground_truth import GT_DIRNAME, save_ground_truth
 from labeltool.synth.jigsaws_writer import (
-    MjpgWriter, kinematics_table, kinematics_text, meta_line, round_like_text,
+    MjpgWriter,
+    kinematics_table,
+    kinematics_text,
+    meta_line,
+    round_like_text,
 )
 from labeltool.synth.props import (
-    NEEDLE_RADIUS_M, ThreadLayout, needle_points_held, needle_points_on_pad, sample_thread_layout, thin_objects,
+    NEEDLE_RADIUS_M,
+    ThreadLayout,
+    needle_points_held,
+    needle_points_on_pad,
+    sample_thread_layout,
+    thin_objects,
 )
 from labeltool.synth.render import (
-    accumulate, draw_thin, finish_frame, noise_bank, shadow_map, tool_masks, tool_zbuffer,
+    accumulate,
+    draw_thin,
+    finish_frame,
+    noise_bank,
+    shadow_map,
+    tool_masks,
+    tool_zbuffer,
 )
 from labeltool.synth.scene import PART_NAMES, Scene, build_scene, tool_capsules
 from labeltool.synth.skill import PROFILES, SURGEONS, sample_grs, skill_of

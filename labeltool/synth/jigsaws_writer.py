@@ -112,7 +112,7 @@ class MjpgWriter:
     def close(self) -> None:
         self._writer.release()
 
-    def __enter__(self) -> "MjpgWriter":
+    def __enter__(self) -> MjpgWriter:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -11,7 +11,12 @@ I/O: :mod:`.data`, :mod:`.sources`, :mod:`.depth`, :mod:`.evaluate`, :mod:`.repo
 
 from labeltool.track3d.errors import EvaluationError
 from labeltool.track3d.fit import AffineFit, FitError, fit_affine, sample_fit_indices
-from labeltool.track3d.metrics import THRESHOLDS_PX, intrinsics_for_short_side, regression_errors, tapvid3d_metrics
+from labeltool.track3d.metrics import (
+    THRESHOLDS_PX,
+    intrinsics_for_short_side,
+    regression_errors,
+    tapvid3d_metrics,
+)
 
 __all__ = [
     "THRESHOLDS_PX", "AffineFit", "EvaluationError", "FitError", "fit_affine", "intrinsics_for_short_side",

@@ -43,7 +43,7 @@ class Intrinsics:
             raise ValueError(f"intrinsics size_wh must be positive, got {self.size_wh}")
         object.__setattr__(self, "size_wh", (w, h))
 
-    def scaled(self, size_wh: tuple[int, int]) -> "Intrinsics":
+    def scaled(self, size_wh: tuple[int, int]) -> Intrinsics:
         """The same camera for the image resized to ``size_wh`` (pixel-centre convention)."""
         w, h = (int(s) for s in size_wh)
         if (w, h) == self.size_wh:

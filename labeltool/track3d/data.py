@@ -76,7 +76,7 @@ def load_videos(
     *,
     names: list[str] | None = None,
     split: str | None = None,
-    gt=None,  # noqa: ANN001 - labeltool.track3d.depth.gt.GroundTruthSet | None
+    gt=None,  # labeltool.track3d.depth.gt.GroundTruthSet | None
     intrinsics_text: str | None = None,
 ) -> list[VideoData]:
     """Everything the evaluation needs about each selected video (no pixels)."""
@@ -121,7 +121,7 @@ def load_videos(
     return out
 
 
-def _add_ground_truth(data: VideoData, truth) -> None:  # noqa: ANN001 - labeltool.synth.GroundTruth
+def _add_ground_truth(data: VideoData, truth) -> None:  # labeltool.synth.GroundTruth
     src = data.source_index
     if src.max(initial=0) >= truth.n_frames:
         raise EvaluationError(
@@ -136,7 +136,7 @@ def _add_ground_truth(data: VideoData, truth) -> None:  # noqa: ANN001 - labelto
         data.intrinsics = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.size_wh, source="--gt-dir camera")
 
 
-def gt_tips_for(data: VideoData, truth) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+def gt_tips_for(data: VideoData, truth) -> tuple[np.ndarray, np.ndarray]:
     """Ground-truth tips in stored-frame pixels ``(T, 2, 2)`` and visibility ``(T, 2)``."""
     src = data.source_index
     uv = truth.tip_xy[src].astype(np.float64)

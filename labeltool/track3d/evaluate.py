@@ -135,7 +135,7 @@ def evaluate(store: Store, opts: EvalOptions) -> Evaluation:
 
 
 def _tip_depths(
-    store: Store, backend, videos: list[VideoData], tips: list[list[Tips]], opts: EvalOptions  # noqa: ANN001
+    store: Store, backend, videos: list[VideoData], tips: list[list[Tips]], opts: EvalOptions
 ) -> tuple[list[list[np.ndarray]], dict[str, Any]]:
     """Depth at every predicted tip of every source: ``[source][video] -> (T, 2)``."""
     out = [[np.full((v.n_frames, 2), np.nan) for v in videos] for _ in tips]

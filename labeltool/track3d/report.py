@@ -118,7 +118,7 @@ def evaluation_to_table(ev: Evaluation) -> str:
     return "\n".join(lines) + "\n"
 
 
-def evaluation_to_rows(ev: Evaluation):  # noqa: ANN201 - Iterator[dict]
+def evaluation_to_rows(ev: Evaluation):  # Iterator[dict]
     """One CSV row per label source, video, stored frame and tool."""
     for r in ev.results:
         for v, tp, d, vs in zip(ev.videos, r.tips, r.depths, r.score.videos):

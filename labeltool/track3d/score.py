@@ -28,7 +28,12 @@ from labeltool.track3d.camera import camera_xyz
 from labeltool.track3d.data import VideoData
 from labeltool.track3d.errors import EvaluationError
 from labeltool.track3d.fit import MIN_FIT_POINTS, AffineFit, FitError, fit_affine, sample_fit_indices
-from labeltool.track3d.metrics import intrinsics_for_short_side, mean_over_videos, regression_errors, tapvid3d_metrics
+from labeltool.track3d.metrics import (
+    intrinsics_for_short_side,
+    mean_over_videos,
+    regression_errors,
+    tapvid3d_metrics,
+)
 from labeltool.track3d.sources import Tips
 
 FIT_SCOPES: tuple[str, ...] = ("dataset", "video")

@@ -45,7 +45,7 @@ class Tips:
         return m() if callable(m) else rle_to_mask(m)
 
     @classmethod
-    def empty(cls, n_frames: int) -> "Tips":
+    def empty(cls, n_frames: int) -> Tips:
         return cls(
             covered=np.zeros((n_frames, 2), bool), visible=np.zeros((n_frames, 2), bool),
             tip_xy=np.full((n_frames, 2, 2), np.nan),
@@ -91,7 +91,7 @@ def _fill(tips: Tips, t: int, k: int, *, visible: bool, tip: tuple[float, float]
         tips.masks[(t, k)] = mask
 
 
-def load_tips(store: Store, source: LabelSource, video: VideoData, gt=None) -> Tips:  # noqa: ANN001
+def load_tips(store: Store, source: LabelSource, video: VideoData, gt=None) -> Tips:
     """The source's tips for every stored frame of ``video``."""
     tips = Tips.empty(video.n_frames)
     pos = {int(fid): t for t, fid in enumerate(video.frame_id)}
@@ -114,7 +114,7 @@ def load_tips(store: Store, source: LabelSource, video: VideoData, gt=None) -> T
     return tips
 
 
-def _gt_mask(truth, source_index: int, tool: int, size_wh: tuple[int, int]) -> np.ndarray:  # noqa: ANN001
+def _gt_mask(truth, source_index: int, tool: int, size_wh: tuple[int, int]) -> np.ndarray:
     from labeltool.masks import resize_mask
 
     m = truth.mask(source_index, tool)

@@ -103,7 +103,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                                     label="Paint mask", show_label=False, type="numpy", image_mode="RGBA", format="png",
                                     sources=[], transforms=[], canvas_size=(640, 480), elem_id="lt-editor",
                                     layers=gr.LayerOptions(allow_additional_layers=False, layers=["mask"]),
-                                    brush=gr.Brush(colors=["rgb(38,139,255)", "rgb(255,149,0)"], color_mode="fixed", default_size=10),
+                                    brush=gr.Brush(colors=["rgb(38,139,255)", "rgb(255,149,0)"], color_mode="fixed",
+                                                   default_size=10),
                                     eraser=gr.Eraser(default_size=12), buttons=[], height=560, container=False,
                                 )
                         with gr.Row(elem_classes="lt-nav"):
@@ -212,7 +213,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
         for btn, status_, name in ((accept_btn, "accepted", "accept"), (reject_btn, "rejected", "reject")):
             wire(btn.click, lambda s, t, e, r, st=status_: h.on_status(s, t, e, st, r), base, OUT_LIGHT, name=name,
                  then_queue=True)
-        for btn, status_, name in ((accept_frame_btn, "accepted", "accept_frame"), (reject_frame_btn, "rejected", "reject_frame")):
+        frame_buttons = ((accept_frame_btn, "accepted", "accept_frame"), (reject_frame_btn, "rejected", "reject_frame"))
+        for btn, status_, name in frame_buttons:
             wire(btn.click, lambda s, t, e, r, st=status_: h.on_frame_status(s, t, e, st, r), base, OUT_LIGHT,
                  name=name, then_queue=True)
         for btn, fn in ((absent_btn, h.on_absent), (clear_tip_btn, h.on_clear_tip), (swap_btn, h.on_swap),

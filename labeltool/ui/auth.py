@@ -28,7 +28,7 @@ def token_from_request(request: Any) -> str | None:
     if cookies is not None:
         try:
             value = cookies.get(SESSION_COOKIE) if hasattr(cookies, "get") else getattr(cookies, SESSION_COOKIE, None)
-        except Exception:  # noqa: BLE001 - gradio's attribute-style dict wrapper
+        except Exception:  # gradio's attribute-style dict wrapper
             value = None
         if value:
             return str(value)
@@ -37,7 +37,7 @@ def token_from_request(request: Any) -> str | None:
     if headers is not None:
         try:
             raw = headers.get("cookie") if hasattr(headers, "get") else getattr(headers, "cookie", None)
-        except Exception:  # noqa: BLE001
+        except Exception:  # gradio's attribute-style dict wrapper
             raw = None
     if raw:
         for part in str(raw).split(";"):

@@ -63,7 +63,7 @@ def totals_markdown(report: dict[str, Any]) -> str:
     return "\n\n".join(lines)
 
 
-def _frame(rows: list[dict], columns: list[str]):  # noqa: ANN202 - pandas.DataFrame
+def _frame(rows: list[dict], columns: list[str]):  # pandas.DataFrame
     import pandas as pd
 
     cols = columns or (list(rows[0]) if rows else [])
@@ -140,7 +140,7 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
     outputs = [totals, progress_img, throughput_img, corrections_img,
                *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
 
-    def refresh_dashboard(request: gr.Request):  # noqa: ANN202 - the annotation makes Gradio pass the request
+    def refresh_dashboard(request: gr.Request):  # the annotation makes Gradio pass the request
         return dashboard_outputs(store, request)
 
     triggers = [refresh.click] + ([tab.select] if tab is not None else [])

@@ -118,14 +118,14 @@ def create_app(store: Store, config: UiConfig | None = None) -> Any:
     app = FastAPI(docs_url=None, redoc_url=None, openapi_url=None)
 
     @app.get("/login", response_class=HTMLResponse)
-    def login_form(request: Request, next: str = "/") -> HTMLResponse:  # noqa: A002 - the query name
+    def login_form(request: Request, next: str = "/") -> HTMLResponse:  # the query name
         if user_for_token(store, token_from_request(request)) is not None:
             return RedirectResponse(_safe_next(next), status_code=303)
         return HTMLResponse(login_page(next_path=next), headers={"cache-control": "no-store"})
 
     @app.post("/login")
     def login_submit(
-        request: Request, username: str = Form(""), password: str = Form(""), next: str = Form("/"),  # noqa: A002
+        request: Request, username: str = Form(""), password: str = Form(""), next: str = Form("/"),
     ) -> Any:
         try:
             token, _user = login(store, username, password)
@@ -211,7 +211,7 @@ class ServerThread:
     def url(self) -> str:
         return f"http://{self.host}:{self.port}"
 
-    def start(self, timeout_s: float = 30.0) -> "ServerThread":
+    def start(self, timeout_s: float = 30.0) -> ServerThread:
         import time
 
         self.thread.start()
@@ -226,7 +226,7 @@ class ServerThread:
         self.server.should_exit = True
         self.thread.join(timeout=10)
 
-    def __enter__(self) -> "ServerThread":
+    def __enter__(self) -> ServerThread:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

@@ -131,7 +131,8 @@ def queue_html(items: list[FrameItem]) -> str:
         f'<tr data-frame="{r[0]}" title="open frame {r[0]}">' + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>"
         for r in rows
     )
-    return f'<div class="lt-queue-title">Queue · next unfinished</div><table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+    return ('<div class="lt-queue-title">Queue · next unfinished</div>'
+            f'<table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
 
 
 def progress_html(items: list[FrameItem]) -> str:
@@ -141,7 +142,8 @@ def progress_html(items: list[FrameItem]) -> str:
 def progress_bar(done: int, total: int) -> str:
     pct = 100.0 * done / max(total, 1)
     return (
-        f'<div class="lt-progress" id="lt-progress" data-done="{done}"><div class="lt-bar"><div style="width:{pct:.1f}%"></div></div>'
+        f'<div class="lt-progress" id="lt-progress" data-done="{done}">'
+        f'<div class="lt-bar"><div style="width:{pct:.1f}%"></div></div>'
         f"<span>{done} / {total} frames done</span></div>"
     )
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labeltool.record import LabelStatus
-from labeltool.store.labels import EditConflict, get_label, revisions_for
-from labeltool.store.videos import get_frame
 from labeltool.curate import actions
 from labeltool.curate.actions import ActionError
 from labeltool.curate.users import AccessDenied
+from labeltool.record import LabelStatus
+from labeltool.store.labels import EditConflict, get_label, revisions_for
+from labeltool.store.videos import get_frame
 from tests.curate.builders import stored_label
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from labeltool.curate import history
-from labeltool.store.labels import EditConflict
-from labeltool.curate import actions
+from labeltool.curate import actions, history
 from labeltool.curate.actions import ActionError
 from labeltool.record import LabelStatus
+from labeltool.store.labels import EditConflict
 from tests.curate.builders import stored_label
 
 B = "Suturing_B001"

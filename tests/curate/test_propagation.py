@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labeltool.curate.propagation import propagate
 from labeltool.curate import actions
 from labeltool.curate.actions import ActionError
+from labeltool.curate.propagation import propagate
 from labeltool.record import LabelStatus
 from tests.curate.builders import stored_label
 

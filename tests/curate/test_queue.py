@@ -5,11 +5,16 @@ from __future__ import annotations
 import pytest
 
 from labeltool.curate import actions
-from labeltool.sample.strata import ProposalSignal, signals_to_frame_difficulty
-from labeltool.curate.users import AccessDenied, lane_for
 from labeltool.curate.queue import (
-    FrameItem, frame_hardness, frame_items, next_unfinished, queue_order, visible_videos,
+    FrameItem,
+    frame_hardness,
+    frame_items,
+    next_unfinished,
+    queue_order,
+    visible_videos,
 )
+from labeltool.curate.users import AccessDenied, lane_for
+from labeltool.sample.strata import ProposalSignal, signals_to_frame_difficulty
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
 
@@ -57,7 +62,7 @@ def test_residents_see_their_assignments_sampled_first(ui_store, users):
     remy = ui_store.read(lambda s: visible_videos(s, users["remy"]))
     assert [(v.name, v.lane) for v in remy] == [(B, 1), (D, 0)]
     for name in ("eve", "leo"):
-        assert [v.name for v in ui_store.read(lambda s: visible_videos(s, users[name]))] == [C, B, D]
+        assert [v.name for v in ui_store.read(lambda s, u=users[name]: visible_videos(s, u))] == [C, B, D]
 
 
 def test_lane_for_refuses_unassigned_residents_and_unknown_videos(ui_store, users, videos):

@@ -18,21 +18,21 @@ _connect = socket.socket.connect
 _connect_ex = socket.socket.connect_ex
 
 
-def _refuse(self, address):  # noqa: ANN001, ANN202
+def _refuse(self, address):
     if self.family in (socket.AF_INET, socket.AF_INET6):
         ATTEMPTS.append(f"connect {address}")
         raise OSError("network access is disabled in this test")
     return _connect(self, address)
 
 
-def _refuse_ex(self, address):  # noqa: ANN001, ANN202
+def _refuse_ex(self, address):
     if self.family in (socket.AF_INET, socket.AF_INET6):
         ATTEMPTS.append(f"connect_ex {address}")
         return 111  # ECONNREFUSED
     return _connect_ex(self, address)
 
 
-def _no_dns(host, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+def _no_dns(host, *args, **kwargs):
     ATTEMPTS.append(f"getaddrinfo {host}")
     raise socket.gaierror("network access is disabled in this test")
 

@@ -10,7 +10,6 @@ from labeltool.ingest import IngestOptions, InputError, ingest_path
 from labeltool.ingest.jigsaws import parse_kinematics_text, parse_meta_text
 from labeltool.store.models import Frame, Kinematics, Video
 from labeltool.store.videos import frame_rgb, get_frame, get_video, kinematics_for_video
-
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
 
 
@@ -148,7 +147,8 @@ def test_parsers_name_line_and_fix():
         parse_kinematics_text(kinematics_text(1) + "1 2 3\n", source="k.txt")
     with pytest.raises(InputError, match="empty"):
         parse_kinematics_text("\n\n", source="k.txt")
-    rows, errors = parse_meta_text("Suturing_B001\t\tI\t\t20\t\t3\t\t3\t\t3\t\t3\t\t4\t\t4\n\nSuturing_C001\tE\t9\t1\t1\t1\t1\t1\t9\n")
+    rows, errors = parse_meta_text(
+        "Suturing_B001\t\tI\t\t20\t\t3\t\t3\t\t3\t\t3\t\t4\t\t4\n\nSuturing_C001\tE\t9\t1\t1\t1\t1\t1\t9\n")
     assert rows["Suturing_B001"].skill_level == "I" and rows["Suturing_B001"].grs_total == 20
     assert len(errors) == 1 and "1..5" in errors[0] and ":3:" in errors[0]
 

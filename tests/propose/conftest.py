@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+
 @pytest.fixture(autouse=True)
 def _one_torch_thread():
     """Tiny models on a shared 2-core machine run several times faster on one thread."""

@@ -92,7 +92,7 @@ def test_classical_masks_reach_the_accuracy_target(blind):
                 truth = gt.mask(src, ti)
                 if truth.sum() < 50:  # tool (nearly) out of frame
                     continue
-                rec = proposed.read(lambda s: get_label(s, fid, tool))
+                rec = proposed.read(lambda s, fid=fid, tool=tool: get_label(s, fid, tool))
                 ious[tool].append(mask_iou(rec.mask, truth))
     for tool, values in ious.items():
         assert len(values) > 50
@@ -111,7 +111,7 @@ def test_classical_tips_reach_the_accuracy_target(blind):
             for ti, tool in enumerate(("left", "right")):
                 if not gt.visible[src, ti]:
                     continue
-                rec = proposed.read(lambda s: get_label(s, fid, tool))
+                rec = proposed.read(lambda s, fid=fid, tool=tool: get_label(s, fid, tool))
                 if rec.tip_xy is None:
                     errors[tool].append(float("inf"))
                     continue

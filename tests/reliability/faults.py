@@ -9,13 +9,13 @@ from contextlib import contextmanager
 from labeltool.store import Store
 
 
-def _pg_admin(pg_server):  # noqa: ANN001, ANN202
+def _pg_admin(pg_server):
     import psycopg
 
     return psycopg.connect(f"host=127.0.0.1 port={pg_server.port} user=postgres dbname=postgres", autocommit=True)
 
 
-def clone_database(pg_server, url: str) -> str:  # noqa: ANN001
+def clone_database(pg_server, url: str) -> str:
     """A fresh PostgreSQL database copied from the one at ``url`` (``CREATE DATABASE ... TEMPLATE``)."""
     template = url.rsplit("/", 1)[1]
     fresh = pg_server.new_database().rsplit("/", 1)[1]
@@ -39,7 +39,7 @@ def sqlite_fault(store: Store, kind: str) -> Iterator[None]:
     if kind not in ("full", "read-only"):
         raise ValueError(f"unknown fault {kind!r}; use full or read-only")
 
-    def _on_connect(dbapi_conn, _record) -> None:  # noqa: ANN001
+    def _on_connect(dbapi_conn, _record) -> None:
         cur = dbapi_conn.cursor()
         if kind == "full":
             pages = cur.execute("PRAGMA page_count").fetchone()[0]
@@ -58,7 +58,7 @@ def sqlite_fault(store: Store, kind: str) -> Iterator[None]:
 
 
 @contextmanager
-def pg_read_only(pg_server, store: Store) -> Iterator[None]:  # noqa: ANN001
+def pg_read_only(pg_server, store: Store) -> Iterator[None]:
     """The store's PostgreSQL database turned read-only by the server (``default_transaction_read_only``)."""
     name = store.engine.url.database
     with _pg_admin(pg_server) as c:

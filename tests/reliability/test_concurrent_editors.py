@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from sqlalchemy import func, select
 
+from bench.loadtest import make_targets, run_editors
 from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord
 from labeltool.store import Store
 from labeltool.store.labels import apply_proposal
-from bench.loadtest import make_targets, run_editors
 from labeltool.store.models import Revision, Run
 from labeltool.store.users import add_user
 from labeltool.store.videos import NewFrame, NewVideo, insert_video

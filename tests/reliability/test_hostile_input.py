@@ -30,6 +30,9 @@ from click.testing import CliRunner
 from sqlalchemy import delete, select, update
 
 from labeltool.cli import cli
+from labeltool.curate import actions, login as auth
+from labeltool.curate.actions import ActionError
+from labeltool.curate.users import AccessDenied, SessionUser
 from labeltool.export import ExportError, export_dataset
 from labeltool.export.yolo import seg_row_to_polygon
 from labeltool.ingest import InputError, ingest_path
@@ -39,15 +42,11 @@ from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, apply_proposal, save_label
 from labeltool.store.models import Run, User
 from labeltool.store.users import add_user
-from labeltool.curate import actions
-from labeltool.curate import login as auth
-from labeltool.curate.actions import ActionError
-from labeltool.curate.users import AccessDenied, SessionUser
 from labeltool.store.videos import get_frame, list_videos
 from labeltool.ui.auth import SESSION_COOKIE
+from tests.curate.builders import PASSWORD
 from tests.db import copy_db
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
-from tests.curate.builders import PASSWORD
 from tests.reliability.snapshots import snapshot_changes, store_snapshot, tree_snapshot
 from tests.ui.requests import gradio_request
 
@@ -64,7 +63,7 @@ class Env:
     work: Path
     monkeypatch: pytest.MonkeyPatch
 
-    def cli(self, *args: Any, input: str | None = None, db: str | None = None):  # noqa: A002
+    def cli(self, *args: Any, input: str | None = None, db: str | None = None):
         return CliRunner().invoke(cli, ["--db", db or self.store.url, *map(str, args)], input=input)
 
     @property

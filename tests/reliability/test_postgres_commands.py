@@ -67,9 +67,9 @@ def resident_edits(store: Store, resident: str, lane: int) -> int:
     from scipy.ndimage import binary_erosion
     from sqlalchemy import func, select
 
-    from labeltool.store.models import Assignment, Frame, FrameSelection, Revision, User
     from labeltool.curate import actions
     from labeltool.curate.users import SessionUser
+    from labeltool.store.models import Assignment, Frame, FrameSelection, Revision, User
 
     def _work(s):
         user = s.scalar(select(User).where(User.name == resident))

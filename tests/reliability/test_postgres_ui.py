@@ -21,9 +21,8 @@ from labeltool.store import Store
 from labeltool.store.videos import get_video
 from labeltool.ui.dashboard import dashboard_outputs
 from labeltool.ui.handlers import UiHandlers
-
-from tests.db import copy_db
 from tests.curate.builders import PASSWORD, label_at, stored_label
+from tests.db import copy_db
 from tests.reliability.faults import clone_database
 from tests.ui.browser import choose_video, jump, login, overview_point, settle_overview, shot, wait_status
 from tests.ui.requests import ImageClick, request_for
@@ -87,7 +86,7 @@ def servers(pg_server, pg_ui_url, ui_db, tmp_path_factory):
         stores[k].close()
 
 
-def _page(browser, url: str, user: str):  # noqa: ANN001, ANN202
+def _page(browser, url: str, user: str):
     page = browser.new_context(viewport={"width": 1600, "height": 1000}).new_page()
     login(page, url, user, PASSWORD)
     return page
@@ -99,8 +98,8 @@ def test_browser_log_in_save_conflict_undo_and_dashboard_on_postgresql(servers, 
     a, b = _page(browser, srv.url, "rita"), _page(browser, srv.url, "eve")
     for page in (a, b):
         choose_video(page, C)
-        settle_overview(page, lambda: jump(page, 9))
-        settle_overview(page, lambda: page.keyboard.press("2"))  # the right tool
+        settle_overview(page, lambda p=page: jump(p, 9))
+        settle_overview(page, lambda p=page: p.keyboard.press("2"))  # the right tool
         assert page.is_checked("#lt-tool input[value=right]")
     before = label_at(store, C, 9, "right")
     ys, xs = np.nonzero(before.mask)

@@ -28,12 +28,20 @@ from labeltool.store.models import Revision, User
 from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.render import editor_layers_to_mask
 from labeltool.ui.state import EditorState
-
 from tests.curate.builders import PASSWORD, label_at, stored_label
 from tests.reliability.faults import integrity, pg_read_only, sqlite_fault, vacuum
 from tests.reliability.snapshots import snapshot_changes, store_snapshot
 from tests.ui.browser import (
-    answer_to, choose_video, jump, login, open_paint, overview_point, settle_overview, shot, trigger_id, wait_status,
+    answer_to,
+    choose_video,
+    jump,
+    login,
+    open_paint,
+    overview_point,
+    settle_overview,
+    shot,
+    trigger_id,
+    wait_status,
 )
 from tests.ui.requests import ImageClick, read_png, request_for
 
@@ -155,7 +163,7 @@ def test_a_database_error_that_is_not_a_storage_fault_is_not_hidden(ui_store):
     vid = _video(ui_store, B)
     state = h._open(req, vid, 3, "left", None).view
 
-    def _short_wait(dbapi_conn, _record) -> None:  # noqa: ANN001
+    def _short_wait(dbapi_conn, _record) -> None:
         dbapi_conn.execute("PRAGMA busy_timeout = 50")
 
     event.listen(ui_store.engine, "connect", _short_wait)
@@ -197,7 +205,7 @@ def live_sqlite(ui_store):
         yield srv, ui_store
 
 
-def _serpentine(page) -> None:  # noqa: ANN001
+def _serpentine(page) -> None:
     """One brush stroke back and forth along :data:`ROWS`: runs in every column, an RLE larger than a page."""
     from tests.ui.browser import editor_point
 

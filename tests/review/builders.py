@@ -36,7 +36,7 @@ from labeltool.store.labels import apply_proposal, get_label, save_label
 from labeltool.store.models import Frame, Revision, Run, Video
 from labeltool.store.users import add_user, get_user
 from labeltool.store.videos import insert_video
-from tests.sample.builders import H, W, VideoSpec, new_video, tool_mask
+from tests.sample.builders import H, VideoSpec, W, new_video, tool_mask
 
 PASSWORDS = {"ana": "ana-password", "ben": "ben-password", "lea": "lea-password"}
 DAY = datetime(2025, 3, 4)

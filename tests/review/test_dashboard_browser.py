@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from labeltool.store import Store
-from tests.review.builders import PASSWORDS
 from tests.db import copy_db
+from tests.review.builders import PASSWORDS
 
 pytestmark = pytest.mark.browser
 

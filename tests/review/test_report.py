@@ -26,7 +26,8 @@ def test_progress_per_video(report):
     b, d = by_video["Suturing_B001"], by_video["Suturing_D001"]
     # B001: 4 frames -> 8 labels; ana accepted 1, corrected 1, marked 1 absent, rejected 1: the correction
     # nobody accepted yet is still to do, and frame 1 (absent + rejected) is the one frame done
-    assert (b["frames"], b["labels"], b["to_do"], b["accepted"], b["corrected"], b["absent"], b["rejected"]) == (4, 8, 5, 1, 1, 1, 1)
+    counts = (b["frames"], b["labels"], b["to_do"], b["accepted"], b["corrected"], b["absent"], b["rejected"])
+    assert counts == (4, 8, 5, 1, 1, 1, 1)
     assert b["done_pct"] == 37.5 and b["frames_done"] == 1 and b["assigned"] == "ana" and b["stratum"] == "N/B/easy"
     # D001: ben corrected then accepted one label: it counts once, as accepted
     assert (d["labels"], d["to_do"], d["accepted"], d["corrected"]) == (8, 7, 1, 0)

@@ -6,7 +6,14 @@ import numpy as np
 
 from labeltool.masks import mask_to_rle
 from labeltool.review.export import rows_to_csv_text
-from labeltool.review.progress import LabelFact, RevisionFact, throughput, throughput_summary, video_progress, work_sets
+from labeltool.review.progress import (
+    LabelFact,
+    RevisionFact,
+    throughput,
+    throughput_summary,
+    video_progress,
+    work_sets,
+)
 from labeltool.review.quality import CorrectionFact, corrections_to_rows, summarise
 
 
@@ -36,7 +43,8 @@ def test_corrections_and_csv():
     a[0:4, 0:4] = True
     b = np.zeros((8, 8), bool)
     b[0:4, 0:2] = True
-    fact = lambda status, human, tip: CorrectionFact("v", "s", "p", "r", 1, 0, "left", status, mask_to_rle(a), (1.0, 1.0), mask_to_rle(human), tip)  # noqa: E731
+    def fact(status, human, tip):
+        return CorrectionFact("v", "s", "p", "r", 1, 0, "left", status, mask_to_rle(a), (1.0, 1.0), mask_to_rle(human), tip)
     rows = corrections_to_rows([fact("corrected", b, (4.0, 5.0)), fact("rejected", b, None), fact("accepted", a, (1.0, 1.0))])
     assert [(r["iou"], r["tip_px"], r["unchanged"]) for r in rows] == [(0.5, 5.0, False), (1.0, 0.0, True)]
     (summary,) = summarise(rows, "video")

@@ -9,7 +9,6 @@ the sampler's difficulty is an exact, known function of ``d`` (no noise unless a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 

@@ -3,8 +3,7 @@
 import random
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from labeltool.sample.allocate import Candidate, allocate_seats, pick_videos, round_robin, split_videos
 

@@ -20,7 +20,7 @@ def test_sample_dry_run_then_write_then_assign(sample_store):
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()
     assert lines[0].split()[:7] == ["video", "skill", "surgeon", "difficulty", "bin", "stratum", "decision"]
-    assert sum(" train " in l for l in lines) == 10 and sum(" val " in l for l in lines) == 5
+    assert sum(" train " in line for line in lines) == 10 and sum(" val " in line for line in lines) == 5
     assert "picked 15 (10 train, 5 val) over 9 strata (skill x difficulty)" in r.output
     assert "dry run: nothing written" in r.output
     assert sample_store.read(lambda s: s.scalar(select(func.count()).select_from(SamplingDecision))) == 0
@@ -39,7 +39,7 @@ def test_sample_dry_run_then_write_then_assign(sample_store):
     assert r.exit_code == 0, r.output
     # 15 videos of 8 frames (the cap of 100 keeps them whole), alternately: 8 and 7 videos
     assert "assigned 15 videos, kept 0; frames per resident: ana 64, ben 56" in r.output
-    video = next(l.split()[0] for l in r.output.splitlines() if " ana " in l)
+    video = next(line.split()[0] for line in r.output.splitlines() if " ana " in line)
     r = invoke(*db, "assign", "--reassign", video, "--to", "ben")
     assert r.exit_code == 0 and f"{video} lane 0: ana -> ben" in r.output
     s2 = Store.open(sample_store.url)

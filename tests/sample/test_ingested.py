@@ -82,9 +82,9 @@ def test_sample_ingested_synthetic_videos(ingested_store, synth_dir):
     for d in plan.picked:
         sig = expected[d.name][1]
         n = len(sig)
-        rows = store.read(lambda s: s.execute(
+        rows = store.read(lambda s, vid=d.video_id: s.execute(
             select(Frame.index, FrameSelection.reason).join(FrameSelection, FrameSelection.frame_id == Frame.id)
-            .where(Frame.video_id == d.video_id)).all())
+            .where(Frame.video_id == vid)).all())
         assert len(rows) == 10 and all(0 <= i < n for i, _ in rows)
         spread = sorted(i for i, r in rows if r == "spread")
         assert spread == sorted({int((j + 0.5) * n / 6) for j in range(6)})

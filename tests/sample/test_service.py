@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 from sqlalchemy import func, select
 
 from labeltool.record import LabelRecord, LabelStatus
@@ -35,7 +34,8 @@ def test_sample_writes_every_decision_split_and_frames(sample_store, sample_spec
     splits = sample_store.read(lambda s: dict(s.execute(select(Video.name, Video.split)).all()))
     assert {n: s for n, s in splits.items() if s} == {d.name: d.split for d in plan.picked}
     # 4 frames per picked video (8 stored frames): 3 spread + 1 hard
-    sel = sample_store.read(lambda s: s.execute(select(FrameSelection.reason, func.count()).group_by(FrameSelection.reason)).all())
+    sel = sample_store.read(
+        lambda s: s.execute(select(FrameSelection.reason, func.count()).group_by(FrameSelection.reason)).all())
     assert dict(sel) == {"spread": 45, "hard": 15}
 
 
@@ -77,7 +77,8 @@ def test_exclusions_annotated_and_earlier_batches(sample_store):
     assert not any(by_name[n].picked for n in ("Suturing_B001", "Suturing_D002", "Suturing_C001"))
     second = run_sample(sample_store, SampleOptions(n=10, n_val=3, seed=1, batch="two"))
     assert not {d.name for d in first.picked} & {d.name for d in second.picked}
-    assert all("picked by earlier batch one" in d.reason["why"] for d in second.decisions if d.name in {p.name for p in first.picked})
+    earlier = {p.name for p in first.picked}
+    assert all("picked by earlier batch one" in d.reason["why"] for d in second.decisions if d.name in earlier)
     again = run_sample(sample_store, SampleOptions(n=10, n_val=3, seed=1, include_picked=True), dry_run=True)
     assert {d.name for d in again.picked} & ({d.name for d in first.picked} | {d.name for d in second.picked})
 
@@ -120,9 +121,9 @@ def test_other_store_sizes(tmp_path, n_videos, seed):
 def test_a_video_without_proposals_is_unscored(store):
     specs = video_specs(6, seed=2, frames=4)
     add_videos(store, specs[:5])
-    from tests.sample.builders import H, W, new_video
     from labeltool.images import bgr_to_jpeg
     from labeltool.store.videos import insert_video
+    from tests.sample.builders import H, W, new_video
 
     store.write(lambda s: insert_video(s, new_video(specs[5], bgr_to_jpeg(np.zeros((H, W, 3), np.uint8)))))
     plan = run_sample(store, SampleOptions(n=4, n_val=1, seed=0), dry_run=True)

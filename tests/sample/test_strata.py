@@ -3,8 +3,13 @@
 import pytest
 
 from labeltool.sample.strata import (
-    ProposalSignal, choose_levels, parse_levels, quantile_bins, signals_to_difficulty,
-    signals_to_frame_difficulty, stratum_key,
+    ProposalSignal,
+    choose_levels,
+    parse_levels,
+    quantile_bins,
+    signals_to_difficulty,
+    signals_to_frame_difficulty,
+    stratum_key,
 )
 
 

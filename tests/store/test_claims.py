@@ -14,7 +14,7 @@ from labeltool.store import Store, claims
 from labeltool.store.models import WorkClaim
 from labeltool.store.runs import add_run
 from labeltool.store.videos import insert_video
-from tests.sample.builders import H, W, VideoSpec, new_video
+from tests.sample.builders import H, VideoSpec, W, new_video
 
 
 @pytest.fixture

@@ -8,7 +8,13 @@ from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.store import StoreError
 from labeltool.store.labels import (
-    EditConflict, apply_proposal, get_label, labels_for_frames, proposals_for, revisions_for, save_label,
+    EditConflict,
+    apply_proposal,
+    get_label,
+    labels_for_frames,
+    proposals_for,
+    revisions_for,
+    save_label,
 )
 from labeltool.store.models import Proposal, Revision, Run
 from labeltool.store.users import add_user
@@ -54,8 +60,8 @@ def _user_id(store, name):
 def test_proposal_creates_label_and_history(frame_store):
     store, frame_id, run_id = frame_store
     rec = LabelRecord.from_mask(_mask(5, 15), tool="left", tip_xy=(6, 12), score=0.9, source="classical")
-    assert store.write(lambda s: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id)) == "new"
-    assert store.write(lambda s: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id)) == "duplicate"
+    assert store.write(lambda s, rec=rec: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id)) == "new"
+    assert store.write(lambda s, rec=rec: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id)) == "duplicate"
     got = store.read(lambda s: get_label(s, frame_id, "left"))
     assert got.status is LabelStatus.PROPOSED and got.version == 1 and got.run_id == run_id
     assert got.area == 100 and got.video_id is not None and got.frame_index == 0
@@ -109,7 +115,7 @@ def test_labels_for_frames_and_frame_pixels(frame_store):
     store, frame_id, run_id = frame_store
     for tool in ("left", "right"):
         rec = LabelRecord.from_mask(_mask(5, 15), tool=tool, score=0.5, source="classical")
-        store.write(lambda s: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id))
+        store.write(lambda s, rec=rec: apply_proposal(s, rec, frame_id=frame_id, run_id=run_id))
     got = store.read(lambda s: labels_for_frames(s, [frame_id]))
     assert set(got) == {(frame_id, "left"), (frame_id, "right")}
     rgb = store.read(lambda s: frame_rgb(s, frame_id))

@@ -81,7 +81,7 @@ def test_surgeon_skill_table_matches_jigsaws(surgeon, skill):
 def test_grs_items_are_in_range_and_track_skill():
     rng = np.random.default_rng(0)
     totals = {lvl: [sum(sample_grs(rng, lvl)) for _ in range(200)] for lvl in "NIE"}
-    for lvl, values in totals.items():
+    for values in totals.values():
         assert 6 <= min(values) and max(values) <= 30
     assert np.mean(totals["N"]) < np.mean(totals["I"]) < np.mean(totals["E"])
 

@@ -39,7 +39,7 @@ def store_gt_labels(store: Store, synth_dir: Path, *, status: LabelStatus = Labe
     """Save ground-truth tips as curated lane-0 labels; returns how many were written."""
     items = [(fid, rec.with_changes(status=status, source="human")) for fid, rec in gt_records(store, synth_dir, **kw)]
 
-    def write(session) -> None:  # noqa: ANN001
+    def write(session) -> None:
         for fid, rec in items:
             save_label(session, rec, frame_id=fid, expected_version=0, user_id=None, action=status.value)
 
@@ -51,7 +51,7 @@ def store_gt_run(store: Store, synth_dir: Path, *, proposer: str = "noisy-gt", *
     """A proposer run whose proposals are the ground truth with tip noise; returns the run id."""
     items = list(gt_records(store, synth_dir, **kw))
 
-    def write(session) -> int:  # noqa: ANN001
+    def write(session) -> int:
         run = Run(proposer=proposer, code_version="test", params={"tip_noise_px": kw.get("tip_noise_px", 0.0)},
                   status="finished")
         session.add(run)

@@ -13,7 +13,12 @@ from labeltool.store import Store
 def tiny_depth_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A randomly initialised Depth Anything (relative) + its image processor, save_pretrained."""
     import torch
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
+    from transformers import (
+        DepthAnythingConfig,
+        DepthAnythingForDepthEstimation,
+        Dinov2Config,
+        DPTImageProcessor,
+    )
 
     out = tmp_path_factory.mktemp("tiny-depth-anything")
     backbone = Dinov2Config(

@@ -10,11 +10,11 @@ from sqlalchemy import func, select
 
 from labeltool.cli import cli
 from labeltool.store.models import DepthCache
+from labeltool.track3d.camera import Intrinsics
 from labeltool.track3d.depth import build_depth
 from labeltool.track3d.depth.base import DepthError, FrameRef
 from labeltool.track3d.depth.cache import decode_map, encode_map
 from labeltool.track3d.depth.metric3d import Metric3D, input_size_for, postprocess, preprocess
-from labeltool.track3d.camera import Intrinsics
 
 
 def invoke(url, *args):

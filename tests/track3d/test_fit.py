@@ -5,7 +5,13 @@ import pytest
 
 from labeltool.synth.camera import CameraModel
 from labeltool.synth.geometry import euler_zyx
-from labeltool.track3d.camera import Intrinsics, intrinsics_from_video_json, paper_xyz, parse_intrinsics, pinhole_xyz
+from labeltool.track3d.camera import (
+    Intrinsics,
+    intrinsics_from_video_json,
+    paper_xyz,
+    parse_intrinsics,
+    pinhole_xyz,
+)
 from labeltool.track3d.errors import EvaluationError
 from labeltool.track3d.fit import FitError, fit_affine, sample_fit_indices
 from labeltool.track3d.tipdepth import depth_at_tip

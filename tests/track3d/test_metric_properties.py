@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from labeltool.track3d.fit import MIN_FIT_POINTS, fit_affine, sample_fit_indices
 from labeltool.track3d.metrics import THRESHOLDS_PX, regression_errors, tapvid3d_metrics

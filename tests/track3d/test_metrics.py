@@ -2,11 +2,14 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from labeltool.track3d.metrics import (
-    THRESHOLDS_PX, intrinsics_for_short_side, mean_over_videos, regression_errors, tapvid3d_metrics,
+    THRESHOLDS_PX,
+    intrinsics_for_short_side,
+    mean_over_videos,
+    regression_errors,
+    tapvid3d_metrics,
 )
 
 

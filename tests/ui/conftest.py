@@ -12,7 +12,10 @@ def tiny_sam2_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A randomly initialised, very small SAM 2 image model saved with save_pretrained."""
     from transformers import Sam2Config, Sam2ImageProcessor, Sam2Model, Sam2Processor
     from transformers.models.sam2.configuration_sam2 import (
-        Sam2HieraDetConfig, Sam2MaskDecoderConfig, Sam2PromptEncoderConfig, Sam2VisionConfig,
+        Sam2HieraDetConfig,
+        Sam2MaskDecoderConfig,
+        Sam2PromptEncoderConfig,
+        Sam2VisionConfig,
     )
 
     hiera = Sam2HieraDetConfig(

@@ -20,8 +20,21 @@ from labeltool.store.videos import get_video
 from tests.curate.builders import PASSWORD, label_at
 from tests.db import copy_db
 from tests.ui.browser import (
-    answer_to, choose_video, frame_index, jump, login, open_paint, overview_point, rendered, settle_overview, shot,
-    stroke, trigger_id, wait_frame, wait_status, wait_tool,
+    answer_to,
+    choose_video,
+    frame_index,
+    jump,
+    login,
+    open_paint,
+    overview_point,
+    rendered,
+    settle_overview,
+    shot,
+    stroke,
+    trigger_id,
+    wait_frame,
+    wait_status,
+    wait_tool,
 )
 
 pytestmark = pytest.mark.browser
@@ -215,13 +228,15 @@ def test_lead_sees_every_video_and_the_dashboard_tab(live, page_for):
     page = page_for("leo")
     page.click("#lt-video input")
     options = page.get_by_role("option").all_inner_texts()
-    page.keyboard.press("Escape")
+    page.locator("#lt-video input").blur()  # closes the list (Escape does not)
+    page.get_by_role("option").first.wait_for(state="hidden")  # the next click reaches the queue, not the list
     assert sum(1 for o in options if "Suturing_" in o) == 3
     assert page.get_by_role("tab", name="Dashboard").is_visible()
-    # a click on a queue row opens that frame
+    # a click on a queue row opens that frame (through the jump box: one ordinary jump event)
     row = page.locator("#lt-queue tr[data-frame]").nth(2)
     target = int(row.get_attribute("data-frame"))
-    row.click()
+    with page.expect_response(answer_to(trigger_id(page, "lt-jump-go")), timeout=60_000):
+        row.click()
     wait_frame(page, target)
     shot(page, "10_lead_view")
 

@@ -8,10 +8,8 @@ import pytest
 from labeltool.record import LabelStatus
 from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.state import EditorState, PageState
-
 from tests.curate.builders import stored_label
-from tests.ui.requests import read_png as _read_png
-from tests.ui.requests import request_for
+from tests.ui.requests import read_png as _read_png, request_for
 
 B, D = "Suturing_B001", "Suturing_D001"
 

@@ -7,7 +7,14 @@ import pytest
 
 from labeltool.curate.frames import load_view
 from labeltool.ui.screen import Paint, frame_screen, light_screen, open_screen, status_screen
-from labeltool.ui.state import MAX_EDITOR_ENTRIES, EditorEntry, EditorState, PageState, PendingEdit, points_from_value
+from labeltool.ui.state import (
+    MAX_EDITOR_ENTRIES,
+    EditorEntry,
+    EditorState,
+    PageState,
+    PendingEdit,
+    points_from_value,
+)
 
 B = "Suturing_B001"
 PAGE = PageState(video_id=3, frame_index=4, frame_id=104, frame_count=30, versions={"left": 2, "right": 1},

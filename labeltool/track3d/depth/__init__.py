@@ -14,25 +14,25 @@ from typing import Any
 from labeltool.track3d.depth.base import DepthBackend, DepthError, FrameRef
 
 
-def _gt(model: str | None, gt_dir: Path | None, **_: Any):  # noqa: ANN202
+def _gt(model: str | None, gt_dir: Path | None, **_: Any):
     from labeltool.track3d.depth.gt import GroundTruthSet, GtDepth
 
     return GtDepth(GroundTruthSet(_need_gt_dir(gt_dir, "gt")))
 
 
-def _gt_tip(model: str | None, gt_dir: Path | None, **_: Any):  # noqa: ANN202
+def _gt_tip(model: str | None, gt_dir: Path | None, **_: Any):
     from labeltool.track3d.depth.gt import GroundTruthSet, GtTipDepth
 
     return GtTipDepth(GroundTruthSet(_need_gt_dir(gt_dir, "gt-tip")))
 
 
-def _depth_anything(model: str | None, gt_dir: Path | None, **kw: Any):  # noqa: ANN202
+def _depth_anything(model: str | None, gt_dir: Path | None, **kw: Any):
     from labeltool.track3d.depth.hf import DepthAnything
 
     return DepthAnything(model, **kw)
 
 
-def _metric3d(model: str | None, gt_dir: Path | None, **kw: Any):  # noqa: ANN202
+def _metric3d(model: str | None, gt_dir: Path | None, **kw: Any):
     from labeltool.track3d.depth.metric3d import Metric3D
 
     return Metric3D(model, **kw)
@@ -55,7 +55,7 @@ def _need_gt_dir(gt_dir: Path | None, name: str) -> Path:
 def build_depth(
     name: str, *, model: str | None = None, gt_dir: Path | None = None,
     device: str | None = None, batch_size: int | None = None,
-):  # noqa: ANN201 - DepthBackend or GtTipDepth
+):  # DepthBackend or GtTipDepth
     """Build the backend registered as ``name``."""
     if name not in BACKENDS:
         raise DepthError(f"unknown depth backend {name!r}; choose one of {', '.join(BACKENDS)}")

@@ -62,14 +62,14 @@ def iter_depth_maps(
         for start in range(0, len(frames), CHUNK_FRAMES):
             chunk = frames[start:start + CHUNK_FRAMES]
             cached = {} if (recompute or not backend.cacheable) else store.read(
-                lambda s: service.load_cached(s, [f.frame_id for f in chunk], backend.cache_key)
+                lambda s, ids=[f.frame_id for f in chunk]: service.load_cached(s, ids, backend.cache_key)
             )
             missing = [f for f in chunk if f.frame_id not in cached]
             fresh: dict[int, np.ndarray] = {}
             for b in range(0, len(missing), backend.batch_size):
                 batch = missing[b:b + backend.batch_size]
                 rgbs = (
-                    store.read(lambda s: [frame_rgb(s, f.frame_id) for f in batch])
+                    store.read(lambda s, batch=batch: [frame_rgb(s, f.frame_id) for f in batch])
                     if backend.needs_rgb else [None] * len(batch)
                 )
                 for f, depth in zip(batch, backend.predict(batch, rgbs)):
@@ -77,7 +77,7 @@ def iter_depth_maps(
                 bar.update(len(batch))
             if fresh and backend.cacheable:
                 encoded = [(fid, encode_map(d, backend.cache_scale)) for fid, d in fresh.items()]
-                store.write(lambda s: service.save_cached(s, backend.cache_key, encoded))
+                store.write(lambda s, encoded=encoded: service.save_cached(s, backend.cache_key, encoded))
                 # Read back through the same encoding, so a first and a cached run agree exactly.
                 fresh = {fid: decode_map(h, w, blob, _size(chunk, fid)) for fid, (h, w, blob) in encoded}
             stats["computed"] += len(fresh)

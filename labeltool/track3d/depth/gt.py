@@ -32,7 +32,7 @@ class GroundTruthSet:
             )
         self._loaded: dict[str, object] = {}
 
-    def get(self, video: str):  # noqa: ANN201 - labeltool.synth.GroundTruth
+    def get(self, video: str):  # labeltool.synth.GroundTruth
         if video not in self._loaded:
             from labeltool.synth import load_ground_truth
 
