@@ -28,6 +28,7 @@ factors are used is decided by :func:`choose_levels` (see its docstring for spar
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -103,7 +104,7 @@ def _finite(value: Any) -> float | None:
         v = float(value)
     except (TypeError, ValueError):
         return None
-    return v if np.isfinite(v) else None
+    return v if math.isfinite(v) else None
 
 
 def _round(value: float | None, digits: int = 4) -> float | None:
@@ -112,7 +113,11 @@ def _round(value: float | None, digits: int = 4) -> float | None:
 
 def _mean(values: Iterable[float | None]) -> float | None:
     vals = [v for v in values if v is not None]
-    return float(np.mean(vals)) if vals else None
+    if not vals:
+        return None
+    # Few values (a frame's signals, the components): numpy sums fewer than 8 in order too, so
+    # this is the same number without numpy's call overhead (the queue runs it after every save).
+    return sum(vals) / len(vals) if len(vals) < 8 else float(np.mean(vals))
 
 
 def components_to_difficulty(
@@ -127,7 +132,7 @@ def components_to_difficulty(
         missing_frac,
     ]
     value = _mean(parts)
-    return None if value is None else float(np.clip(value, 0.0, 1.0))
+    return None if value is None else min(max(float(value), 0.0), 1.0)
 
 
 def signals_to_difficulty(signals: Sequence[ProposalSignal]) -> Difficulty:
