@@ -23,6 +23,10 @@ T = TypeVar("T")
 
 DEFAULT_DB_URL = "sqlite:///labeltool.db"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+# PostgreSQL advisory-lock keys (one home, so two users of a lock can never disagree on it).
+# SQLite needs none: its write transactions (BEGIN IMMEDIATE) already run one at a time.
+MIGRATION_LOCK = 7860001  # processes opening a store at once migrate it one at a time
+RUN_OPEN_LOCK = 7860002   # proposer workers opening the same run at once share one Run row
 
 
 class StoreError(RuntimeError):
@@ -61,7 +65,7 @@ def normalise_url(url: str) -> str:
 
 def _configure_sqlite(engine: Engine) -> None:
     @event.listens_for(engine, "connect")
-    def _on_connect(dbapi_conn, _record) -> None:  # noqa: ANN001
+    def _on_connect(dbapi_conn, _record) -> None:
         dbapi_conn.isolation_level = None  # we issue BEGIN ourselves
         cur = dbapi_conn.cursor()
         cur.execute(f"PRAGMA busy_timeout = {SQLITE_BUSY_TIMEOUT_MS}")
@@ -71,7 +75,7 @@ def _configure_sqlite(engine: Engine) -> None:
         cur.close()
 
     @event.listens_for(engine, "begin")
-    def _on_begin(conn) -> None:  # noqa: ANN001
+    def _on_begin(conn) -> None:
         conn.exec_driver_sql("BEGIN IMMEDIATE" if conn.info.get("write") else "BEGIN")
 
 
@@ -91,7 +95,7 @@ def create_store_engine(url: str) -> Engine:
     return create_engine(url, pool_pre_ping=True)
 
 
-def alembic_config(url: str):  # noqa: ANN201 - alembic.config.Config
+def alembic_config(url: str):  # alembic.config.Config
     from alembic.config import Config
 
     cfg = Config()
@@ -109,9 +113,16 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
         conn.info["write"] = True  # SQLite: BEGIN IMMEDIATE, so concurrent openers queue
         with conn.begin():
             if conn.dialect.name == "postgresql":
-                conn.execute(text("SELECT pg_advisory_xact_lock(7860001)"))
+                conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK})
             cfg.attributes["connection"] = conn
             command.upgrade(cfg, revision)
+
+
+def advisory_lock(session: Session, key: int) -> None:
+    """Hold PostgreSQL's transaction-scoped advisory lock ``key`` until the transaction ends
+    (a no-op on SQLite, whose write transactions are serialised already)."""
+    if session.get_bind().dialect.name == "postgresql":
+        session.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": key})
 
 
 def current_revision(engine: Engine) -> str | None:
@@ -133,7 +144,7 @@ class Store:
         self._sessions = sessionmaker(bind=engine, expire_on_commit=False)
 
     @classmethod
-    def open(cls, url: str | None = None, *, migrate: bool = True) -> "Store":
+    def open(cls, url: str | None = None, *, migrate: bool = True) -> Store:
         url = url or os.environ.get("LABELTOOL_DB") or DEFAULT_DB_URL
         engine = create_store_engine(url)
         try:

@@ -18,7 +18,13 @@ from labeltool.synth.camera import CameraModel
 from labeltool.synth.geometry import plane_ray_depth, unit
 from labeltool.synth.presets import Look
 from labeltool.synth.scene import (
-    TOOL_SHAPES, Pad, Scene, pad_homography, sample_pad, sample_ports, visible_window,
+    TOOL_SHAPES,
+    Pad,
+    Scene,
+    pad_homography,
+    sample_pad,
+    sample_ports,
+    visible_window,
 )
 from labeltool.synth.surfaces import surface_texture
 from labeltool.synth.surround import draw_clutter, fov_mask

@@ -17,7 +17,15 @@ from labeltool.synth.camera import CameraModel
 from labeltool.synth.geometry import plane_ray_depth
 from labeltool.synth.presets import Look
 from labeltool.synth.scene import (
-    DOT_RADIUS_M, DOT_S_M, DOT_W_M, INCISION_CENTRE_W_M, INCISION_HALF_LENGTH_M, TEXEL_M, Pad, noise_field, tex_px,
+    DOT_RADIUS_M,
+    DOT_S_M,
+    DOT_W_M,
+    INCISION_CENTRE_W_M,
+    INCISION_HALF_LENGTH_M,
+    TEXEL_M,
+    Pad,
+    noise_field,
+    tex_px,
 )
 
 Window = tuple[float, float, float, float]

@@ -16,12 +16,15 @@ Rules:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
-from sqlalchemy import select
 
 from labeltool.store import Store
-from labeltool.store.models import Frame, Video
-from labeltool.store.videos import kinematics_for_video, list_videos
+from labeltool.store.videos import frame_rows, kinematics_for_video, list_videos
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Video
 from labeltool.track3d.camera import Intrinsics, intrinsics_from_video_json, parse_intrinsics
 from labeltool.track3d.errors import EvaluationError
 
@@ -73,18 +76,14 @@ def load_videos(
     *,
     names: list[str] | None = None,
     split: str | None = None,
-    gt=None,  # noqa: ANN001 - labeltool.track3d.depth.gt.GroundTruthSet | None
+    gt=None,  # labeltool.track3d.depth.gt.GroundTruthSet | None
     intrinsics_text: str | None = None,
 ) -> list[VideoData]:
     """Everything the evaluation needs about each selected video (no pixels)."""
     out: list[VideoData] = []
     no_kin: list[str] = []
     for video in _select_videos(store, names, split):
-        rows = store.read(
-            lambda s, vid=video.id: s.execute(
-                select(Frame.id, Frame.index, Frame.source_index).where(Frame.video_id == vid).order_by(Frame.index)
-            ).all()
-        )
+        rows = store.read(lambda s, vid=video.id: frame_rows(s, vid))
         kin_idx, kin_xyz = store.read(lambda s, vid=video.id: kinematics_for_video(s, vid))
         if kin_idx.size == 0:
             no_kin.append(video.name)
@@ -122,7 +121,7 @@ def load_videos(
     return out
 
 
-def _add_ground_truth(data: VideoData, truth) -> None:  # noqa: ANN001 - labeltool.synth.GroundTruth
+def _add_ground_truth(data: VideoData, truth) -> None:  # labeltool.synth.GroundTruth
     src = data.source_index
     if src.max(initial=0) >= truth.n_frames:
         raise EvaluationError(
@@ -137,7 +136,7 @@ def _add_ground_truth(data: VideoData, truth) -> None:  # noqa: ANN001 - labelto
         data.intrinsics = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.size_wh, source="--gt-dir camera")
 
 
-def gt_tips_for(data: VideoData, truth) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+def gt_tips_for(data: VideoData, truth) -> tuple[np.ndarray, np.ndarray]:
     """Ground-truth tips in stored-frame pixels ``(T, 2, 2)`` and visibility ``(T, 2)``."""
     src = data.source_index
     uv = truth.tip_xy[src].astype(np.float64)

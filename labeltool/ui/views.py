@@ -1,4 +1,4 @@
-"""HTML fragments and images of the correction screen (pure functions of a FrameView)."""
+"""HTML fragments and images of the correction screen (pure functions of a FrameView, page state, items)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
-from labeltool.ui.actions import FrameView
-from labeltool.ui.auth import SessionUser
+from labeltool.curate.frames import FrameView
+from labeltool.curate.queue import FrameItem, VideoItem, queue_order
+from labeltool.curate.users import SessionUser
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
-from labeltool.ui.worklist import FrameItem, VideoItem, queue_order
+from labeltool.ui.state import PageState
 
 QUEUE_ROWS = 12
 QUEUE_HEADERS = ["frame", "L", "R", "priority"]
@@ -47,14 +48,14 @@ def editor_value(view: FrameView, tool: str) -> dict[str, Any]:
 
 
 def _chip(tool: str, rec: LabelRecord) -> str:
-    status = rec.status.value if rec.version or rec.source != "none" else None
+    status = rec.status.value if rec.version or rec.source != NO_SOURCE else None
     r, g, b = TOOL_COLORS[tool]
     extra = ""
     if rec.flags.get("tip_outside_mask"):
         extra = '<span class="lt-flag" title="the tip is outside the mask">tip off mask</span>'
     if rec.flags.get("propagated") and rec.status is LabelStatus.PROPOSED:
         extra += f'<span class="lt-flag lt-flag-info">propagated from {esc(rec.flags.get("propagated_from"))}</span>'
-    src = "" if rec.source in ("none",) else f' · {esc(rec.source)}'
+    src = "" if rec.source == NO_SOURCE else f' · {esc(rec.source)}'
     score = f" · {rec.score:.2f}" if rec.score is not None else ""
     return (
         f'<span class="lt-chip lt-st-{esc(status or "none")}" style="--tool: rgb({r},{g},{b})" id="lt-chip-{tool}">'
@@ -62,15 +63,17 @@ def _chip(tool: str, rec: LabelRecord) -> str:
     )
 
 
-def frame_header(view: FrameView) -> str:
+def frame_header(page: PageState, labels: dict[str, LabelRecord]) -> str:
+    """Video, frame number, time, source frame, lane, and a chip per tool's label."""
     return (
         '<div class="lt-frame-head">'
-        f'<span class="lt-video">{esc(view.video_name)}</span>'
-        f'<span class="lt-frameno" id="lt-frameno" data-frame="{view.frame_index}">frame {view.frame_index} / {view.frame_count - 1}</span>'
-        f'<span class="lt-time">{view.timestamp_s:.2f} s</span>'
-        f'<span class="lt-native">source frame {view.source_index}</span>'
-        + (f'<span class="lt-lane">lane {view.lane}</span>' if view.lane else "")
-        + '</div><div class="lt-chips">' + "".join(_chip(t, view.labels[t]) for t in TOOLS) + "</div>"
+        f'<span class="lt-video">{esc(page.video_name)}</span>'
+        f'<span class="lt-frameno" id="lt-frameno" data-frame="{page.frame_index}">'
+        f'frame {page.frame_index} / {page.frame_count - 1}</span>'
+        f'<span class="lt-time">{page.timestamp_s:.2f} s</span>'
+        f'<span class="lt-native">source frame {page.source_index}</span>'
+        + (f'<span class="lt-lane">lane {page.lane}</span>' if page.lane else "")
+        + '</div><div class="lt-chips">' + "".join(_chip(t, labels[t]) for t in TOOLS) + "</div>"
     )
 
 
@@ -128,7 +131,8 @@ def queue_html(items: list[FrameItem]) -> str:
         f'<tr data-frame="{r[0]}" title="open frame {r[0]}">' + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>"
         for r in rows
     )
-    return f'<div class="lt-queue-title">Queue · next unfinished</div><table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+    return ('<div class="lt-queue-title">Queue · next unfinished</div>'
+            f'<table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
 
 
 def progress_html(items: list[FrameItem]) -> str:
@@ -138,7 +142,8 @@ def progress_html(items: list[FrameItem]) -> str:
 def progress_bar(done: int, total: int) -> str:
     pct = 100.0 * done / max(total, 1)
     return (
-        f'<div class="lt-progress" id="lt-progress" data-done="{done}"><div class="lt-bar"><div style="width:{pct:.1f}%"></div></div>'
+        f'<div class="lt-progress" id="lt-progress" data-done="{done}">'
+        f'<div class="lt-bar"><div style="width:{pct:.1f}%"></div></div>'
         f"<span>{done} / {total} frames done</span></div>"
     )
 

@@ -30,6 +30,9 @@ from click.testing import CliRunner
 from sqlalchemy import delete, select, update
 
 from labeltool.cli import cli
+from labeltool.curate import actions, login as auth
+from labeltool.curate.actions import ActionError
+from labeltool.curate.users import AccessDenied, SessionUser
 from labeltool.export import ExportError, export_dataset
 from labeltool.export.yolo import seg_row_to_polygon
 from labeltool.ingest import InputError, ingest_path
@@ -40,15 +43,12 @@ from labeltool.store.labels import EditConflict, apply_proposal, save_label
 from labeltool.store.models import Run, User
 from labeltool.store.users import add_user
 from labeltool.store.videos import get_frame, list_videos
-from labeltool.ui import actions, auth
-from labeltool.ui.actions import ActionError
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.worklist import AccessDenied
+from labeltool.ui.auth import SESSION_COOKIE
+from tests.curate.builders import PASSWORD
 from tests.db import copy_db
 from tests.ingest.builders import kinematics_text, make_jigsaws, write_video
-from tests.reliability.conftest import snapshot_changes, store_snapshot, tree_snapshot
-from tests.ui.conftest import PASSWORD
-from tests.ui.test_auth import gradio_request
+from tests.reliability.snapshots import snapshot_changes, store_snapshot, tree_snapshot
+from tests.ui.requests import gradio_request
 
 B, D = "Suturing_B001", "Suturing_D001"  # in every base store (B assigned to rita, D to remy)
 F = "Suturing_F001"  # a trial no base store holds
@@ -63,7 +63,7 @@ class Env:
     work: Path
     monkeypatch: pytest.MonkeyPatch
 
-    def cli(self, *args: Any, input: str | None = None, db: str | None = None):  # noqa: A002
+    def cli(self, *args: Any, input: str | None = None, db: str | None = None):
         return CliRunner().invoke(cli, ["--db", db or self.store.url, *map(str, args)], input=input)
 
     @property
@@ -278,9 +278,11 @@ def _edited_by_eve(env: Env) -> dict[str, int]:
     return seen
 
 
-def _ui_state(env: Env) -> dict[str, Any]:
-    return {"video_id": env.video_id(), "frame_index": FRAME, "versions": env.versions("eve"),
-            "frame_id": env.frame_id()}
+def _ui_state(env: Env) -> Any:
+    from labeltool.ui.state import PageState
+
+    return PageState.from_value({"video_id": env.video_id(), "frame_index": FRAME, "versions": env.versions("eve"),
+                                 "frame_id": env.frame_id()})
 
 
 def status_callback(token: Callable[[Env], str | None]) -> Callable[[Env], tuple]:
@@ -318,7 +320,7 @@ def _login(name: str, password: str) -> Callable[[Env, Any], Any]:
 def _with_cookie(token: Callable[[Env], str]) -> Callable[[Env], Any]:
     def build(env: Env):
         client = env.client()
-        client.cookies.set(auth.SESSION_COOKIE, token(env))
+        client.cookies.set(SESSION_COOKIE, token(env))
         return client
 
     return build
