@@ -81,6 +81,10 @@ HUMAN_STATUSES = LabelStatus.HUMAN  # the older name
 HUMAN_SOURCE = "human"  # ``LabelRecord.source`` of a label a person made or changed
 NO_SOURCE = "none"      # ``LabelRecord.source`` of an empty placeholder: nothing stored, nothing proposed
 
+# Flags a person sets (``LabelRecord.flags`` keys), kept through every later edit and proposal:
+DIFFICULT = "difficult"  # the frame is hard to label (on both tools' labels): left out of 3D metrics and agreement
+OCCLUDED = "occluded"    # the tool is in the scene but hidden: its tip is not visible, its mask may be partial
+
 
 def frame_done(statuses: Mapping[str, LabelStatus | str | None]) -> bool:
     """Whether a frame is done: every tool's label is done (a tool without a label is not).
@@ -88,6 +92,11 @@ def frame_done(statuses: Mapping[str, LabelStatus | str | None]) -> bool:
     ``statuses`` maps tool to status (a :class:`LabelStatus`, its value, or ``None``).
     """
     return all(statuses.get(t) is not None and LabelStatus(statuses[t]).is_done for t in TOOLS)
+
+
+def frame_difficult(labels: Iterable[LabelRecord]) -> bool:
+    """Whether a frame is flagged difficult: any of its labels (in one lane) carries the flag."""
+    return any(r.flags.get(DIFFICULT) for r in labels)
 
 
 def check_tool(tool: str, error: type[Exception] = ValueError) -> str:
@@ -111,7 +120,8 @@ class LabelRecord:
         source: proposer name (``"classical"``, ``"florence-sam2"``, ...) or ``"human"``.
         run_id: the proposer run that produced it, if any.
         author: user name of the last human editor, if any.
-        flags: per-frame signals (``tool_missing``, ``iou_prev``, ``tip_jump_px``, ...).
+        flags: per-frame signals (``tool_missing``, ``iou_prev``, ``tip_jump_px``, ...) and the flags a
+            person sets: ``difficult`` (the frame) and ``occluded`` (the tool; then ``visible`` is False).
         version: optimistic-concurrency counter of the stored label (0 = not stored yet).
         frame_id / video_id / frame_index: where it lives, when known.
     """
@@ -154,6 +164,12 @@ class LabelRecord:
                     "clip it to the frame or pass tip_xy=None"
                 )
             object.__setattr__(self, "tip_xy", (x, y))
+        if self.flags.get(OCCLUDED):
+            if self.status is LabelStatus.ABSENT:
+                raise ValueError("a tool marked absent is not in the scene, so it cannot be occluded; "
+                                 "drop the occluded flag or the absent status")
+            if self.visible:
+                raise ValueError("an occluded tool's tip is not visible: pass visible=False with the occluded flag")
         if self.score is not None:
             s = float(self.score)
             if not (0.0 <= s <= 1.0) or not np.isfinite(s):
@@ -202,6 +218,11 @@ class LabelRecord:
     @property
     def is_empty(self) -> bool:
         return self.area == 0
+
+    @property
+    def occluded(self) -> bool:
+        """The tool is in the scene but hidden (``flags["occluded"]``; ``visible`` is then False)."""
+        return bool(self.flags.get(OCCLUDED))
 
     @property
     def tip_in_mask(self) -> bool | None:

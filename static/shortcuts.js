@@ -53,6 +53,8 @@
     "S-a": function () { return clickButton("lt-accept-frame"); },
     "r": function () { return clickButton("lt-reject"); },
     "x": function () { return clickButton("lt-absent"); },
+    "o": function () { return clickButton("lt-occluded"); },
+    "d": function () { return clickButton("lt-difficult"); },
     "s": function () { return clickButton("lt-swap"); },
     "f": function () { return clickButton("lt-refine"); },
     "1": function () { return chooseRadio("lt-tool", "left"); },

@@ -36,6 +36,7 @@ from labeltool.commands.base import StoreRef, cli, pass_store
 @click.option("--device", default=None, help="torch device for depth models (default: cuda if available).")
 @click.option("--batch-size", default=None, type=int, help="Frames per depth-model batch.")
 @click.option("--no-plots", is_flag=True, help="Skip the trajectory PNGs.")
+@click.option("--include-difficult", is_flag=True, help="Score frames flagged difficult too (left out by default).")
 @pass_store
 def evaluate(ref: StoreRef, out_dir: Path, labels: tuple[str, ...], videos: str | None, no_plots: bool, **kw) -> None:
     """Score 3D tooltip tracks (labels + depth + R|t fit) against the kinematics."""

@@ -99,12 +99,14 @@ def assign(ref: StoreRef, residents: str, lane: int, batch: str | None, video: s
 @click.option("--csv", "csv_dir", type=click.Path(path_type=Path), default=None, help="Write every table as DIR/<table>.csv.")
 @click.option("--charts", "charts_dir", type=click.Path(path_type=Path), default=None,
               help="Write the charts as DIR/<chart>.png.")
+@click.option("--include-difficult", is_flag=True, help="Agreement over frames flagged difficult too.")
 @pass_store
-def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Path | None) -> None:
+def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Path | None,
+             include_difficult: bool) -> None:
     """Annotation progress, throughput, label quality and inter-annotator agreement."""
     from labeltool.review import build_report, save_report_csv
 
-    report = build_report(ref.get())
+    report = build_report(ref.get(), include_difficult=include_difficult)
     written = save_report_csv(report, csv_dir) if csv_dir else []
     if charts_dir:
         from labeltool.review.charts import save_report_charts

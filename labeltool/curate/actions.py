@@ -34,7 +34,7 @@ from labeltool.curate.frames import (
 )
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
-from labeltool.record import HUMAN_SOURCE, NO_SOURCE, TOOLS, LabelRecord, LabelStatus, check_tool
+from labeltool.record import HUMAN_SOURCE, NO_SOURCE, OCCLUDED, TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, save_label
 
@@ -82,10 +82,22 @@ def _same(a: LabelRecord, b: LabelRecord) -> bool:
 
 def _human_edit(current: LabelRecord, **changes: Any) -> LabelRecord:
     """A person's correction: status corrected, source human, proposer remembered."""
-    flags = dict(current.flags)
+    flags = dict(changes.pop("flags", current.flags))
     if current.source not in (HUMAN_SOURCE, NO_SOURCE) and "proposal_source" not in flags:
         flags["proposal_source"] = current.source
     return current.with_changes(status=LabelStatus.CORRECTED, source=HUMAN_SOURCE, score=None, flags=flags, **changes)
+
+
+def shown(current: LabelRecord, has_content: bool) -> bool:
+    """``visible`` after an edit: the tool has a mask or tip, and nobody said it is occluded."""
+    return bool(has_content) and not current.occluded
+
+
+def _with_flag(flags: Mapping[str, Any], key: str, on: bool) -> dict[str, Any]:
+    out = {k: v for k, v in flags.items() if k != key}
+    if on:
+        out[key] = True
+    return out
 
 
 def _write(
@@ -95,9 +107,12 @@ def _write(
     frame_index: int,
     expected: Mapping[str, int],
     change: Callable[[dict[str, LabelRecord]], dict[str, LabelRecord]],
-    action: str,
+    action: str | Callable[[], str],
 ) -> EditResult:
-    """Load the current labels, check versions, apply ``change``, save what differs."""
+    """Load the current labels, check versions, apply ``change``, save what differs.
+
+    ``action`` names the revisions; a callable is asked after ``change`` ran (a toggle).
+    """
 
     def _tx(session: Session) -> EditResult:
         lane = lane_for(session, user, video_id)
@@ -107,6 +122,7 @@ def _write(
             if current[tool].version != int(version):
                 raise EditConflict(current[tool], int(version))
         proposed = change(current)
+        name = action() if callable(action) else action
         saved, warnings, changed = dict(current), [], False
         for tool, record in proposed.items():
             record, warn = _finalize(record)
@@ -115,7 +131,7 @@ def _write(
                 continue
             saved[tool] = save_label(
                 session, record, frame_id=frame.id, expected_version=current[tool].version,
-                user_id=user.id, action=action, lane=lane,
+                user_id=user.id, action=name, lane=lane,
             )
             changed = True
         return EditResult(records=saved, changed=changed, message="", warnings=warnings)
@@ -152,7 +168,7 @@ def save_mask(
             )
         if np.array_equal(mask.astype(bool), cur.mask):
             return cur
-        return _human_edit(cur, mask=mask.astype(bool), visible=bool(mask.any()) or cur.tip_xy is not None)
+        return _human_edit(cur, mask=mask.astype(bool), visible=shown(cur, mask.any()))
 
     result = _write(store, user, video_id, frame_index, {tool: expected_version}, _one(tool, change), action)
     return _describe(result, f"{tool} mask")
@@ -176,7 +192,7 @@ def set_tip(
                     f"the click at ({tip[0]:.0f}, {tip[1]:.0f}) is outside the {w}x{h} frame; click inside the image")
         if cur.tip_xy == tip:
             return cur
-        return _human_edit(cur, tip_xy=tip, visible=tip is not None or not cur.is_empty)
+        return _human_edit(cur, tip_xy=tip, visible=shown(cur, tip is not None or not cur.is_empty))
 
     result = _write(store, user, video_id, frame_index, {tool: expected_version}, _one(tool, change), "tip")
     return _describe(result, f"{tool} tip")
@@ -187,7 +203,7 @@ def mark_absent(store: Store, user: SessionUser, video_id: int, frame_index: int
     check_tool(tool, ActionError)
 
     def change(cur: LabelRecord) -> LabelRecord:
-        flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
+        flags = {k: v for k, v in cur.flags.items() if k not in ("tip_outside_mask", OCCLUDED)}
         if cur.source not in (HUMAN_SOURCE, NO_SOURCE):
             flags.setdefault("proposal_source", cur.source)
         return cur.with_changes(
@@ -200,8 +216,8 @@ def mark_absent(store: Store, user: SessionUser, video_id: int, frame_index: int
 
 
 def _decide(cur: LabelRecord, status: LabelStatus) -> LabelRecord:
-    if status is LabelStatus.ACCEPTED and cur.is_empty:
-        # Accepting "no mask" confirms the tool is not in the frame.
+    if status is LabelStatus.ACCEPTED and cur.is_empty and not cur.occluded:
+        # Accepting "no mask" confirms the tool is not in the frame (an occluded tool is there, hidden).
         if cur.status is LabelStatus.ABSENT:
             return cur
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
@@ -260,8 +276,10 @@ def swap_tools(store: Store, user: SessionUser, video_id: int, frame_index: int,
         if left.is_empty and right.is_empty and left.tip_xy is None and right.tip_xy is None:
             raise ActionError("neither tool has a mask or tip in this frame; there is nothing to swap")
         return {
-            "left": _human_edit(left, rle=right.rle, tip_xy=right.tip_xy, visible=right.visible),
-            "right": _human_edit(right, rle=left.rle, tip_xy=left.tip_xy, visible=left.visible),
+            "left": _human_edit(left, rle=right.rle, tip_xy=right.tip_xy, visible=right.visible,
+                                flags=_with_flag(left.flags, OCCLUDED, right.occluded)),
+            "right": _human_edit(right, rle=left.rle, tip_xy=left.tip_xy, visible=left.visible,
+                                 flags=_with_flag(right.flags, OCCLUDED, left.occluded)),
         }
 
     result = _write(store, user, video_id, frame_index, check_versions(versions), change, "swap")

@@ -9,7 +9,7 @@ The undo and redo stacks of a label are replayed from its append-only
 - a machine proposal is a barrier: nothing before it can be undone from the UI.
 
 Undo on a frame reverts the newest change of either tool (restoring its ``before``
-payload, as a new ``undo`` revision); changes made together (a swap, a whole-frame accept)
+payload, as a new ``undo`` revision); changes made together (a swap, a whole-frame accept, the difficult flag)
 are undone together. Only your own changes can be undone. The usual version check applies:
 if the label moved on since the page loaded it, the undo is refused as an edit conflict.
 """
@@ -34,7 +34,7 @@ from labeltool.store.videos import get_frame
 if TYPE_CHECKING:
     from labeltool.store.models import Revision
 
-GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame"})
+GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame", "difficult", "not-difficult"})
 BARRIER_ACTIONS = frozenset({"propose"})
 
 

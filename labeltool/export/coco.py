@@ -6,10 +6,11 @@ Every annotation is one tool instance:
   ``iscrowd`` 0 (a holed or multi-part mask is still one ordinary instance);
 - ``area``: the mask's pixel count; ``bbox``: ``[x, y, w, h]`` of the mask
   (``pycocotools.mask.toBbox``), never a box area;
-- ``keypoints``: ``[tip_x, tip_y, v]`` with ``v`` = 2 visible, 1 tip known but the tool marked
-  not visible, 0 no tip (``[0, 0, 0]``); ``num_keypoints`` counts ``v > 0``;
-- labeltool fields: ``tool``, ``status``, ``source`` (``"human"`` or the proposer) and
-  ``score`` (the proposer's, ``null`` for human labels), so pseudo-labels stay tagged.
+- ``keypoints``: ``[tip_x, tip_y, v]`` with ``v`` = 2 visible, 1 tip known but the tool not
+  visible (an *occluded* tool), 0 no tip (``[0, 0, 0]``); ``num_keypoints`` counts ``v > 0``;
+- labeltool fields: ``tool``, ``occluded``, ``status``, ``source`` (``"human"`` or the proposer)
+  and ``score`` (the proposer's, ``null`` for human labels), so pseudo-labels stay tagged;
+  images carry ``difficult`` (the frame is flagged difficult).
 
 Ids are stable: ``image.id`` is the store's frame id, ``annotation.id`` its label id;
 images and annotations are sorted by id and keys sorted, so the same store gives the same
@@ -49,6 +50,7 @@ def item_to_coco_image(item: ExportItem) -> dict[str, Any]:
         "video": item.video_name,
         "frame_index": item.frame_index,
         "source_frame_index": item.source_index,
+        "difficult": item.difficult,
     }
 
 
@@ -75,6 +77,7 @@ def record_to_coco_annotation(
         "keypoints": kpts,
         "num_keypoints": int(kpts[2] > 0),
         "tool": record.tool,
+        "occluded": record.occluded,
         "status": record.status.value,
         "source": record.source,
         "score": record.score,

@@ -23,7 +23,7 @@ from typing import Any
 
 from labeltool.export.selection import ExportSelection
 from labeltool.export.writer import MANIFEST_MARK, MANIFEST_NAME
-from labeltool.record import LabelRecord, LabelStatus
+from labeltool.record import DIFFICULT, OCCLUDED, LabelRecord, LabelStatus
 
 
 def labeltool_version() -> str:
@@ -59,6 +59,7 @@ def _label_row(record: LabelRecord) -> dict[str, Any]:
         "visible": record.visible,
         "score": record.score,
         "source": record.source,
+        "flags": {k: True for k in (DIFFICULT, OCCLUDED) if record.flags.get(k)},
     }
 
 
@@ -97,6 +98,9 @@ def selection_counts(selection: ExportSelection, *, tips_outside_mask: int) -> d
             1 for i in selection.items for r in i.labels.values() if r.status is LabelStatus.ABSENT or r.is_empty
         ),
         "tips_outside_mask": tips_outside_mask,
+        "occluded_instances": sum(1 for r in instances if r.occluded),
+        "occluded_tools": sum(1 for i in selection.items for r in i.labels.values() if r.occluded),
+        "difficult_frames": sum(1 for i in selection.items if i.difficult),
         "instances_without_tip": sum(1 for r in instances if r.tip_xy is None),
         "skipped": dict(sorted(selection.skipped.items())),
         "labels_not_exported": selection.labels_not_exported,
@@ -123,6 +127,7 @@ def build_manifest(
         "filters": selection.filters.to_dict(),
         "classes": selection.filters.class_names,
         "counts": selection_counts(selection, tips_outside_mask=tips_outside_mask),
+        "difficult_frames": sorted(f"{i.split}/{i.stem}" for i in selection.items if i.difficult),
         "store": {
             "url": store_url,
             "max_revision_id": selection.max_revision_id,

@@ -16,7 +16,9 @@ Rules (every format shares them), in the project's vocabulary (:mod:`labeltool.r
   also exports frames where only one tool is decided (a rejected tool counts as undecided),
   if that tool has an instance;
 - the split is the video's (``Video.split``, set by ``labeltool sample``), so every frame of a
-  video lands on one side; ``split_all`` puts every selected video in one split.
+  video lands on one side; ``split_all`` puts every selected video in one split;
+- a frame flagged *difficult* is exported like any other and listed in the manifest; an
+  *occluded* tool is an instance whose tip keypoint is not visible (see :mod:`labeltool.curate.flags`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import TOOLS, LabelRecord, LabelStatus, frame_difficult
 from labeltool.store.db import StoreError
 from labeltool.store.models import SPLITS
 
@@ -109,6 +111,11 @@ class ExportItem:
     @property
     def stem(self) -> str:
         return f"{_SAFE.sub('_', self.video_name)}_{self.frame_index:06d}"
+
+    @property
+    def difficult(self) -> bool:
+        """The frame is flagged difficult (exported, and listed in the manifest)."""
+        return frame_difficult(self.labels.values())
 
     def instances(self) -> list[LabelRecord]:
         """Labels that become instances: included status and a non-empty mask, in tool order."""

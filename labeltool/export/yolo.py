@@ -6,7 +6,7 @@ bridges), normalised to ``[0, 1]`` with 6 decimals.
 
 Pose row: ``class cx cy w h tip_x tip_y v``: the box from the mask (normalised centre and
 size), one ``tip`` keypoint with visibility ``v`` = 2 (visible), 1 (tip known, tool marked not
-visible) or 0 (no tip: ``0 0 0``). A tip outside the mask is written where it is.
+visible) or 0 (no tip: ``0 0 0``); an *occluded* tool gets 1. A tip outside the mask is written where it is.
 
 One label file per image, rows in tool order (left, right); an image whose tools are all
 absent gets an empty file (a background image). No timestamps: the same labels give the

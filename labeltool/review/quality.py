@@ -10,7 +10,8 @@ current human label: mask IoU (two empty masks agree: 1.0) and tip displacement 
 
 **Agreement.** For every frame and tool where lane 0 and lane 1 hold a human label
 (``LabelStatus.HUMAN_MASK``) by two different people: mask IoU and tip
-distance in pixels.
+distance in pixels. Frames either lane flags *difficult* are left out unless asked for
+(``include_difficult``; ``labeltool progress --include-difficult``).
 
 Summaries (:func:`summarise`) group rows by any key and report ``n``, mean and median IoU,
 mean and median tip pixels (over rows with a tip distance) and the share unchanged.
@@ -58,6 +59,7 @@ class AgreementFact:
     rle_b: RLE
     tip_a_xy: tuple[float, float] | None
     tip_b_xy: tuple[float, float] | None
+    difficult: bool = False  # either lane flags the frame difficult
 
 
 def tip_distance_px(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float | None:
@@ -87,15 +89,17 @@ def corrections_to_rows(facts: Iterable[CorrectionFact]) -> list[dict]:
     return rows
 
 
-def agreements_to_rows(facts: Iterable[AgreementFact]) -> list[dict]:
-    """One row per doubly labelled frame and tool."""
+def agreements_to_rows(facts: Iterable[AgreementFact], *, include_difficult: bool = False) -> list[dict]:
+    """One row per doubly labelled frame and tool (frames flagged difficult only with ``include_difficult``)."""
     return [
         {
             "video": f.video, "frame_id": f.frame_id, "frame": f.frame_index, "tool": f.tool,
             "pair": " / ".join(sorted((f.user_a, f.user_b))),
             "iou": _r(rle_iou(f.rle_a, f.rle_b), 6), "tip_px": _r(tip_distance_px(f.tip_a_xy, f.tip_b_xy), 6),
+            "difficult": f.difficult,
         }
         for f in facts
+        if include_difficult or not f.difficult
     ]
 
 

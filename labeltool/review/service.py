@@ -15,7 +15,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from labeltool.record import LabelStatus
+from labeltool.record import LabelStatus, frame_difficult
 from labeltool.review.progress import (
     STATUS_COLUMNS,
     AssignmentFact,
@@ -159,6 +159,7 @@ def load_facts(session: Session) -> dict[str, Any]:
             frame_index=frame_index[r.frame_id], tool=r.tool,
             user_a=name(other.author_id), user_b=name(r.author_id), rle_a=record[other.id].rle,
             rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
+            difficult=frame_difficult((record[other.id], record[r.id])),
         ))
     return {
         "videos": videos, "labels": labels, "selected": selected, "assigned_all": assigned_all,
@@ -178,8 +179,10 @@ def _totals(rows: Iterable[dict]) -> dict[str, Any]:
     return out
 
 
-def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> dict[str, Any]:
-    """The report dict from :func:`load_facts` output (pure)."""
+def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None,
+                    include_difficult: bool = False) -> dict[str, Any]:
+    """The report dict from :func:`load_facts` output (pure); agreement leaves out frames flagged
+    difficult unless ``include_difficult``."""
     work = work_sets(facts["selected"], facts["assigned_all"], facts["labels"])
     by_name = {v.name: v for v in facts["videos"].values()}
     assigned = {}
@@ -195,7 +198,8 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
     rates = throughput_summary(hours)
     residents = resident_progress(facts["assignments"], work, facts["labels"], users=facts["residents"], rates=rates)
     corrections = corrections_to_rows(facts["corrections"])
-    agreements = agreements_to_rows(facts["agreements"])
+    agreements = agreements_to_rows(facts["agreements"], include_difficult=include_difficult)
+    left_out = sum(1 for f in facts["agreements"] if f.difficult) if not include_difficult else 0
     return {
         "generated_at": (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "totals": _totals(videos),
@@ -213,12 +217,13 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
             "overall": summarise(agreements, None),
             "by_pair": summarise(agreements, "pair"),
             "by_video": summarise(agreements, "video"),
+            "difficult_left_out": left_out,
         },
         "corrections": corrections,
         "agreements": agreements,
     }
 
 
-def build_report(store: Store, *, now: datetime | None = None) -> dict[str, Any]:
+def build_report(store: Store, *, now: datetime | None = None, include_difficult: bool = False) -> dict[str, Any]:
     """Read the store and build the lead's report."""
-    return facts_to_report(store.read(load_facts), now=now)
+    return facts_to_report(store.read(load_facts), now=now, include_difficult=include_difficult)

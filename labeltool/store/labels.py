@@ -4,7 +4,8 @@ Rules every caller relies on:
 
 - :func:`apply_proposal` stores machine output in ``proposals`` (once per run, frame and
   tool) and only updates the current label while it is still ``proposed``; a label a human
-  touched (corrected, accepted, rejected, absent) is never replaced by a proposal.
+  touched (corrected, accepted, rejected, absent) is never replaced by a proposal, and a
+  frame flag a person set on a proposed label (``difficult``) stays when a proposal replaces it.
 - :func:`save_label` is the one way a person changes a label. The caller passes the
   ``version`` it last saw; if someone saved in between, :class:`EditConflict` is raised with
   the current label and nothing is written.
@@ -20,10 +21,12 @@ from typing import Any
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import DIFFICULT, TOOLS, LabelRecord, LabelStatus
 from labeltool.store.db import StoreError
 from labeltool.store.models import Frame, Label, Proposal, Revision, User, utcnow
 from labeltool.store.users import user_name
+
+STICKY_FLAGS = frozenset({DIFFICULT})  # a person's frame flags, kept when a proposal replaces the label
 
 
 class EditConflict(StoreError):
@@ -203,6 +206,9 @@ def apply_proposal(
         return "new"
     if LabelStatus(row.status).is_human:
         return "kept-human"
+    kept = {k: v for k, v in (row.flags or {}).items() if k in STICKY_FLAGS}
+    if kept:
+        record = record.with_changes(flags={**record.flags, **kept})
     before = record_from_row(row).to_payload()
     _fill_row(row, record)
     row.author_id = None
@@ -265,6 +271,15 @@ def revisions_for(session: Session, label_id: int) -> list[Revision]:
     return list(
         session.scalars(select(Revision).where(Revision.label_id == label_id).order_by(Revision.version))
     )
+
+
+def flagged_frame_ids(session: Session, flag: str, *, video_ids: Iterable[int] | None = None,
+                      lanes: Iterable[int] = (0,)) -> set[int]:
+    """Ids of frames with a label (in ``lanes``) whose ``flags[flag]`` is set, e.g. ``difficult``."""
+    q = select(Label.frame_id, Label.flags).where(Label.lane.in_(list(lanes)))
+    if video_ids is not None:
+        q = q.join(Frame, Frame.id == Label.frame_id).where(Frame.video_id.in_(list(video_ids)))
+    return {int(fid) for fid, flags in session.execute(q) if isinstance(flags, dict) and flags.get(flag)}
 
 
 def proposals_for(session: Session, frame_id: int, tool: str | None = None) -> list[LabelRecord]:

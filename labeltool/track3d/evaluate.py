@@ -4,6 +4,8 @@
 tips (:mod:`.sources`), read depth at every predicted tip once for all sources (depth maps
 from the cache, computed where missing: :mod:`.depth.cache`), then fit and score each
 source (:mod:`.score`). Writing the report is :func:`labeltool.track3d.report.save_report`.
+Frames flagged *difficult* in lane 0 (:mod:`labeltool.curate.flags`) are left out of every source's
+fit and scores unless ``include_difficult`` (``--include-difficult``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from labeltool.record import DIFFICULT
 from labeltool.store import Store
+from labeltool.store.labels import flagged_frame_ids
 from labeltool.track3d.camera import CAMERA_MODES
 from labeltool.track3d.data import VideoData, load_videos
 from labeltool.track3d.depth import build_depth
@@ -48,6 +52,7 @@ class EvalOptions:
     recompute_depth: bool = False
     device: str | None = None
     batch_size: int | None = None
+    include_difficult: bool = False  # frames flagged difficult are left out of every score by default
     progress: bool = False
 
     def to_json(self) -> dict[str, Any]:
@@ -72,6 +77,7 @@ class Evaluation:
     results: list[SourceResult]
     depth_info: dict[str, Any]
     timing_s: dict[str, float]
+    difficult_left_out: int = 0  # frames flagged difficult that no score used
 
 
 def _check(opts: EvalOptions) -> None:
@@ -114,10 +120,12 @@ def evaluate(store: Store, opts: EvalOptions) -> Evaluation:
         )
     sopts = ScoreOptions(camera=opts.camera, fit_frames=opts.fit_frames, fit_scope=opts.fit_scope,
                          seed=opts.seed, scaling=opts.scaling, metric_depth=bool(backend.metric))
+    difficult = set() if opts.include_difficult else store.read(
+        lambda s: flagged_frame_ids(s, DIFFICULT, video_ids=[v.video_id for v in videos]))
     tips = []
     for src in sources:
         bar = tqdm(videos, desc=f"tips {src.spec}", unit="video", disable=not opts.progress, leave=False)
-        tips.append([load_tips(store, src, v, gt) for v in bar])
+        tips.append([load_tips(store, src, v, gt).leave_out(np.isin(v.frame_id, sorted(difficult))) for v in bar])
         try:
             check_fit_frames(videos, tips[-1], sopts)
         except EvaluationError as exc:
@@ -131,7 +139,9 @@ def evaluate(store: Store, opts: EvalOptions) -> Evaluation:
         results.append(SourceResult(source=src, tips=src_tips, depths=src_depths, score=score))
     t3 = time.perf_counter()
     timing = {"load_s": t1 - t0, "depth_s": t2 - t1, "score_s": t3 - t2, "total_s": t3 - t0}
-    return Evaluation(options=opts, videos=videos, results=results, depth_info=info, timing_s=timing)
+    left_out = sum(int(np.isin(v.frame_id, sorted(difficult)).sum()) for v in videos)
+    return Evaluation(options=opts, videos=videos, results=results, depth_info=info, timing_s=timing,
+                      difficult_left_out=left_out)
 
 
 def _tip_depths(

@@ -65,6 +65,7 @@ def evaluation_to_json(ev: Evaluation) -> dict[str, Any]:
         })
     return _clean({
         "options": ev.options.to_json(), "depth": ev.depth_info, "timing_s": ev.timing_s,
+        "difficult_frames_left_out": ev.difficult_left_out,
         "tapvid3d": {"thresholds_px": list(THRESHOLDS_PX), "short_side_px": SHORT_SIDE_PX,
                      "aggregate": "mean over videos"},
         "videos": videos, "sources": sources,
@@ -87,7 +88,9 @@ def evaluation_to_table(ev: Evaluation) -> str:
         f"Depth: `{o.depth}` ({ev.depth_info.get('description', '')}); camera model `{o.camera}`; "
         f"fit `Xw = Xc·R + t` per tool on {o.fit_frames} frames per {o.fit_scope} (seed {o.seed}); "
         f"TAPVid-3D scaling `{o.scaling}`, thresholds {'/'.join(map(str, THRESHOLDS_PX))} px at a "
-        f"{SHORT_SIDE_PX}-px short side. Errors in metres over the frames not used for the fit; AJ/APD in %.",
+        f"{SHORT_SIDE_PX}-px short side. Errors in metres over the frames not used for the fit; AJ/APD in %."
+        + (f" {ev.difficult_left_out} frames flagged difficult are left out (--include-difficult scores them)."
+           if ev.difficult_left_out else ""),
         "",
         "| Tooltip detection | Tool | MAE (m) | RMSE (m) | Disp. error (m) | 3D-AJ | APD | Occ. acc. | Points |",
         "|---|---|---|---|---|---|---|---|---|",

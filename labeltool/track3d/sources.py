@@ -44,6 +44,16 @@ class Tips:
             return None
         return m() if callable(m) else rle_to_mask(m)
 
+    def leave_out(self, frames: np.ndarray) -> Tips:
+        """The same tips with the frames where ``frames`` (``(T,)`` bool) holds left out of every score."""
+        frames = np.asarray(frames, bool)
+        self.covered[frames] = False
+        self.visible[frames] = False
+        self.tip_xy[frames] = np.nan
+        for key in [k for k in self.masks if frames[k[0]]]:
+            del self.masks[key]
+        return self
+
     @classmethod
     def empty(cls, n_frames: int) -> Tips:
         return cls(

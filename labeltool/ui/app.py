@@ -128,11 +128,13 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                             reject_btn = gr.Button("Reject (r)", elem_id="lt-reject", size="sm", variant="stop")
                         with gr.Row():
                             absent_btn = gr.Button("Absent (x)", elem_id="lt-absent", size="sm")
-                            clear_tip_btn = gr.Button("Clear tip", elem_id="lt-clear-tip", size="sm")
+                            occluded_btn = gr.Button("Occluded (o)", elem_id="lt-occluded", size="sm")
+                        clear_tip_btn = gr.Button("Clear tip", elem_id="lt-clear-tip", size="sm")
                         html('<div class="lt-group">Whole frame</div>')
                         with gr.Row():
                             accept_frame_btn = gr.Button("Accept frame", elem_id="lt-accept-frame", size="sm", variant="primary")
                             reject_frame_btn = gr.Button("Reject frame", elem_id="lt-reject-frame", size="sm")
+                        difficult_btn = gr.Button("Difficult frame (d)", elem_id="lt-difficult", size="sm")
                         swap_btn = gr.Button("Swap left ⇄ right (s)", elem_id="lt-swap", size="sm")
                         with gr.Row():
                             undo_btn = gr.Button("↶ Undo", elem_id="lt-undo", size="sm")
@@ -218,8 +220,9 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             wire(btn.click, lambda s, t, e, r, st=status_: h.on_frame_status(s, t, e, st, r), base, OUT_LIGHT,
                  name=name, then_queue=True)
         for btn, fn in ((absent_btn, h.on_absent), (clear_tip_btn, h.on_clear_tip), (swap_btn, h.on_swap),
-                        (undo_btn, h.on_undo), (redo_btn, h.on_redo)):
+                        (undo_btn, h.on_undo), (redo_btn, h.on_redo), (occluded_btn, h.on_occluded)):
             wire(btn.click, fn, base, OUT_FRAME, then_queue=True)
+        wire(difficult_btn.click, h.on_difficult, base, OUT_LIGHT, then_queue=True)
         wire(prop_btn.click, h.on_propagate, [*base, prop_n], OUT_FRAME, show_progress="minimal", then_queue=True)
         wire(editor.input, h.on_paint, [editor, view_st, tool, editor_st], OUT_PAINT, trigger_mode="always_last",
              then_queue=True)

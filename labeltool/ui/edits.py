@@ -16,7 +16,7 @@ from typing import Any
 
 from sqlalchemy.exc import DBAPIError
 
-from labeltool.curate import actions, history
+from labeltool.curate import actions, flags, history
 from labeltool.curate.actions import EditResult
 from labeltool.curate.frames import FrameView
 from labeltool.curate.users import SessionUser
@@ -180,6 +180,16 @@ class EditHandlers(ABC):
     def on_absent(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
         return self.edit(request, page, tool, editor, fn=lambda u, p: actions.mark_absent(
             self.store, u, p.video_id, p.frame_index, tool, version_of(p, tool)))
+
+    def on_occluded(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
+        """Toggle the tool occluded (in the scene, hidden) / visible."""
+        return self.edit(request, page, tool, editor, fn=lambda u, p: flags.set_occluded(
+            self.store, u, p.video_id, p.frame_index, tool, version_of(p, tool)))
+
+    def on_difficult(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
+        """Toggle the frame difficult (both tools' labels, one transaction)."""
+        return self.edit(request, page, tool, editor, light=True, fn=lambda u, p: flags.set_difficult(
+            self.store, u, p.video_id, p.frame_index, p.versions))
 
     def on_clear_tip(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
         return self.edit(request, page, tool, editor, fn=lambda u, p: actions.set_tip(

@@ -10,7 +10,7 @@ import numpy as np
 from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
-from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus, frame_difficult
 from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
 from labeltool.ui.state import PageState
 
@@ -53,6 +53,8 @@ def _chip(tool: str, rec: LabelRecord) -> str:
     extra = ""
     if rec.flags.get("tip_outside_mask"):
         extra = '<span class="lt-flag" title="the tip is outside the mask">tip off mask</span>'
+    if rec.occluded:
+        extra += f'<span class="lt-flag lt-flag-info" id="lt-occluded-{tool}">occluded</span>'
     if rec.flags.get("propagated") and rec.status is LabelStatus.PROPOSED:
         extra += f'<span class="lt-flag lt-flag-info">propagated from {esc(rec.flags.get("propagated_from"))}</span>'
     src = "" if rec.source == NO_SOURCE else f' · {esc(rec.source)}'
@@ -73,6 +75,8 @@ def frame_header(page: PageState, labels: dict[str, LabelRecord]) -> str:
         f'<span class="lt-time">{page.timestamp_s:.2f} s</span>'
         f'<span class="lt-native">source frame {page.source_index}</span>'
         + (f'<span class="lt-lane">lane {page.lane}</span>' if page.lane else "")
+        + ('<span class="lt-flag lt-flag-difficult" id="lt-frame-difficult" title="left out of 3D metrics and '
+           'agreement">difficult</span>' if frame_difficult(labels.values()) else "")
         + '</div><div class="lt-chips">' + "".join(_chip(t, labels[t]) for t in TOOLS) + "</div>"
     )
 
@@ -155,7 +159,8 @@ def video_choices(items: list[VideoItem]) -> list[tuple[str, int]]:
 def shortcuts_html() -> str:
     keys = [
         ("n / p", "next / previous frame"), ("u", "next unfinished"), ("a", "accept tool"),
-        ("shift+a", "accept frame"), ("r", "reject tool"), ("x", "tool absent"), ("s", "swap left/right"),
+        ("shift+a", "accept frame"), ("r", "reject tool"), ("x", "tool absent"), ("o", "tool occluded"),
+        ("d", "frame difficult"), ("s", "swap left/right"),
         ("1 / 2", "left / right tool"), ("t", "tip mode"), ("+ / -", "positive / negative point"),
         ("f", "refine from points"), ("b / e", "brush / eraser"), ("v", "review view"),
         ("ctrl+z", "undo"), ("ctrl+shift+z", "redo"),

@@ -92,3 +92,24 @@ def test_an_empty_store_reports_nothing(store):
     r = build_report(store)
     assert r["videos"] == [] and r["residents"] == [] and r["corrections"] == [] and r["quality"]["overall"] == []
     assert r["totals"]["labels"] == 0 and r["totals"]["done_pct"] == 0.0
+
+
+def test_agreement_leaves_out_frames_flagged_difficult_unless_asked(review_store):
+    from labeltool.curate.flags import with_difficult
+    from labeltool.store.labels import get_label, save_label
+    from labeltool.store.users import get_user
+    from labeltool.store.videos import get_frame, get_video
+
+    def flag(session):  # ben (lane 1) says B001 frame 0 is difficult
+        frame = get_frame(session, get_video(session, "Suturing_B001").id, 0)
+        for tool in ("left", "right"):
+            cur = get_label(session, frame.id, tool, lane=1)
+            save_label(session, with_difficult(cur, True), frame_id=frame.id, expected_version=cur.version,
+                       user_id=get_user(session, "ben").id, action="difficult", lane=1)
+
+    review_store.write(flag)
+    default = build_report(review_store)["agreement"]
+    assert default["overall"] == [] and default["difficult_left_out"] == 2
+    included = build_report(review_store, include_difficult=True)["agreement"]
+    assert included["overall"][0]["n"] == 2 and included["overall"][0]["mean_iou"] == P(0.875)
+    assert included["difficult_left_out"] == 0

@@ -81,3 +81,35 @@ def test_one_dataset_fit_cannot_follow_per_video_cameras_and_paper_mode_runs(ing
     # Paper mode (Xc = [u, v, depth]) is affine in pixels, so it is close but not exact.
     assert per_video["displacement_m"] < paper["displacement_m"] < 0.05
     assert 0 < paper["tapvid3d"]["average_jaccard"] <= 1
+
+
+def test_frames_flagged_difficult_are_left_out_of_every_score_unless_asked(ingested_store, synth_dir, tmp_path):
+    from labeltool.curate.flags import with_difficult
+    from labeltool.store.labels import labels_of_video, save_label
+    from labeltool.store.videos import get_video
+
+    store_gt_labels(ingested_store, synth_dir, status=LabelStatus.ACCEPTED)
+
+    def flag(session):  # frames 3..7 of B001 difficult
+        for rec in labels_of_video(session, get_video(session, "Suturing_B001").id):
+            if 3 <= rec.frame_index <= 7:
+                save_label(session, with_difficult(rec, True), frame_id=rec.frame_id, expected_version=rec.version,
+                           user_id=None, action="difficult")
+
+    ingested_store.write(flag)
+    base = ["--labels", "accepted", "--labels", "gt", "--depth", "gt-tip", "--gt-dir", str(synth_dir), *SYNTH,
+            "--no-plots"]
+
+    def covered(out):
+        with (out / "per_frame.csv").open() as fh:
+            rows = [r for r in csv.DictReader(fh) if r["video"] == "Suturing_B001"]
+        return {(r["labels"], int(r["frame_index"])) for r in rows if r["covered"] == "1"}
+
+    default = run_eval(ingested_store.url, tmp_path / "a", *base)
+    assert default["difficult_frames_left_out"] == 5
+    left_out = covered(tmp_path / "a")
+    assert not any(3 <= f <= 7 for _, f in left_out) and any(f == 8 for _, f in left_out)
+    assert "5 frames flagged difficult are left out" in (tmp_path / "a" / "table.md").read_text()
+    included = run_eval(ingested_store.url, tmp_path / "b", *base, "--include-difficult")
+    assert included["difficult_frames_left_out"] == 0
+    assert {("accepted", f) for f in range(3, 8)} <= covered(tmp_path / "b")

@@ -168,3 +168,17 @@ def test_click_to_refine_uses_sam2_when_configured(ui_store, videos, tiny_sam2_d
     assert h.segmenter()._key == state.frame_id  # the image embedding is cached for this frame
     stored = _stored(ui_store, videos[B], 7, "left")
     assert stored.status is LabelStatus.CORRECTED and stored.source == "human" and stored.version == 2
+
+
+def test_difficult_and_occluded_toggle_from_the_page_and_show_in_the_header(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    vid = videos[B]
+    state = handlers._open(req, vid, 12, "left", None).view
+    hard = handlers.on_difficult(state, "left", None, req)
+    assert "frame difficult · saved" in hard.status and 'id="lt-frame-difficult"' in hard.header
+    assert hard.overview is None  # a light save: the pixels stay
+    hidden = handlers.on_occluded(hard.view, "left", None, req)
+    assert "left occluded · saved" in hidden.status and 'id="lt-occluded-left"' in hidden.header
+    assert _stored(ui_store, vid, 12, "left").occluded and _stored(ui_store, vid, 12, "left").flags["difficult"]
+    easy = handlers.on_difficult(hidden.view, "left", None, req)
+    assert "frame not difficult" in easy.status and "lt-frame-difficult" not in easy.header
