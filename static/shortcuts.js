@@ -95,16 +95,23 @@
     }
   }, true);
 
-  // A click on a queue row opens that frame (through the jump box, so it is one ordinary event).
-  document.addEventListener("click", function (ev) {
-    var row = ev.target && ev.target.closest ? ev.target.closest("#lt-queue tr[data-frame]") : null;
-    if (!row) return;
+  // Open a frame through the jump box, so it is one ordinary jump event (queue rows, the timeline).
+  function jumpTo(frame) {
     var input = document.querySelector("#lt-jump input");
-    if (!input) return;
+    if (!input) return false;
     var setter = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, "value").set;
-    setter.call(input, row.getAttribute("data-frame"));
+    setter.call(input, String(frame));
     input.dispatchEvent(new Event("input", { bubbles: true }));
     setTimeout(function () { clickButton("lt-jump-go"); }, 0);
+    return true;
+  }
+  window.labeltoolShortcuts.jumpTo = jumpTo;
+  window.labeltoolShortcuts.keys = KEYS;  // other page scripts add their keys here
+
+  // A click on a queue row opens that frame.
+  document.addEventListener("click", function (ev) {
+    var row = ev.target && ev.target.closest ? ev.target.closest("#lt-queue tr[data-frame]") : null;
+    if (row) jumpTo(row.getAttribute("data-frame"));
   });
 
   // A request refused for a missing or expired session: say so instead of failing silently.

@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 
 from labeltool.curate import service
 from labeltool.curate.users import SessionUser
-from labeltool.record import TOOLS, LabelStatus, frame_done
+from labeltool.record import DIFFICULT, OCCLUDED, TOOLS, LabelStatus, frame_done
 from labeltool.sample.service import picked_video_ids
 from labeltool.sample.strata import ProposalSignal, frame_difficulty
 from labeltool.store import assignments
@@ -52,6 +52,9 @@ class FrameItem:
     selected: bool
     hardness: float
     status: dict[str, str | None]
+    difficult: bool = False                 # a person flagged the frame difficult (in this lane)
+    occluded: frozenset[str] = frozenset()  # tools a person marked occluded
+    propagated: bool = False                # a still-proposed label of it came from a propagation
 
     @property
     def done(self) -> bool:
@@ -94,6 +97,7 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
     index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
     signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
+    marks: dict[int, dict[str, Any]] = {}  # a person's flags, per frame: difficult, occluded tools
 
     def signal(frame_id: int, tool: str, score: float | None, flags: Any) -> None:
         signals.setdefault(frame_id, {})[tool] = ProposalSignal.from_flags(
@@ -101,6 +105,12 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
 
     for frame_id, tool, st, score, flags in service.label_states(session, video_id, lane):
         status.setdefault(frame_id, {})[tool] = st
+        flags = flags if isinstance(flags, dict) else {}
+        if flags.get(DIFFICULT) or flags.get(OCCLUDED):
+            mark = marks.setdefault(frame_id, {"difficult": False, "occluded": set()})
+            mark["difficult"] = mark["difficult"] or bool(flags.get(DIFFICULT))
+            if flags.get(OCCLUDED):
+                mark["occluded"].add(tool)
         if st == LabelStatus.PROPOSED.value:
             signal(frame_id, tool, score, flags)
     if lane > 0:  # a second annotator starts from the machine proposals: rank by the newest ones
@@ -112,6 +122,9 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
             index=index, frame_id=frame_id, selected=frame_id in selected,
             hardness=frame_hardness(list(signals.get(frame_id, {}).values()), selected.get(frame_id)),
             status={t: status.get(frame_id, {}).get(t) for t in TOOLS},
+            difficult=marks.get(frame_id, {}).get("difficult", False),
+            occluded=frozenset(marks.get(frame_id, {}).get("occluded", ())),
+            propagated=any(s.propagation_confidence is not None for s in signals.get(frame_id, {}).values()),
         )
         for frame_id, index in frames
     ]

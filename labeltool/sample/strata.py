@@ -12,13 +12,18 @@ component           badness
 ``consistency``     ``1 - mean iou_prev``
 ``jitter``          ``min(1, mean tip_jump_px / JITTER_SCALE_PX)``
 ``missing``         fraction of frames where a tool is flagged missing
+``propagation``     ``1 - mean propagation_confidence`` (labels a propagation wrote)
 ==================  ==========================================================
 
 and the difficulty is the mean of the components that have data (a proposer that writes no
 ``iou_prev`` simply leaves that component out). The same formula, applied to the one or two
 proposals of a single frame (:func:`frame_difficulty`), picks the hard frames of a video
 (:func:`signals_to_frame_difficulty`) and orders the correction queue
-(:mod:`labeltool.curate.queue`): there is one difficulty formula.
+(:mod:`labeltool.curate.queue`): there is one difficulty formula. The ``propagation`` component
+extends it for labels carried forward by :mod:`labeltool.curate.propagation`, which writes
+``flags["propagation_confidence"]`` (forward-backward flow consistency, or flow/SAM 2
+agreement): a proposer's labels have no such flag, so their difficulty is what it was, and a
+low-confidence propagated frame rises in the queue.
 
 Videos are binned by quantiles of their difficulty (:func:`quantile_bins`); a video with no
 proposals is ``unscored`` and forms its own bin. A stratum key joins the chosen factors,
@@ -57,6 +62,7 @@ class ProposalSignal:
     iou_prev: float | None = None
     tip_jump_px: float | None = None
     tool_missing: bool = False
+    propagation_confidence: float | None = None
 
     @classmethod
     def from_flags(
@@ -70,6 +76,7 @@ class ProposalSignal:
             iou_prev=_finite(flags.get("iou_prev")),
             tip_jump_px=_finite(flags.get("tip_jump_px")),
             tool_missing=bool(flags.get("tool_missing", False)),
+            propagation_confidence=_finite(flags.get("propagation_confidence")),
         )
 
 
@@ -122,7 +129,7 @@ def _mean(values: Iterable[float | None]) -> float | None:
 
 def components_to_difficulty(
     *, mean_score: float | None, mean_iou_prev: float | None,
-    tip_jitter_px: float | None, missing_frac: float | None,
+    tip_jitter_px: float | None, missing_frac: float | None, mean_propagation: float | None = None,
 ) -> float | None:
     """Mean of the available badness components (see the module docstring)."""
     parts = [
@@ -130,6 +137,7 @@ def components_to_difficulty(
         None if mean_iou_prev is None else 1.0 - mean_iou_prev,
         None if tip_jitter_px is None else min(1.0, tip_jitter_px / JITTER_SCALE_PX),
         missing_frac,
+        None if mean_propagation is None else 1.0 - mean_propagation,
     ]
     value = _mean(parts)
     return None if value is None else min(max(float(value), 0.0), 1.0)
@@ -148,7 +156,8 @@ def signals_to_difficulty(signals: Sequence[ProposalSignal]) -> Difficulty:
         mean_score=mean_score, mean_iou_prev=mean_iou, tip_jitter_px=jitter, missing_frac=missing,
         n_proposals=len(signals), n_frames=len(frames),
         value=components_to_difficulty(
-            mean_score=mean_score, mean_iou_prev=mean_iou, tip_jitter_px=jitter, missing_frac=missing
+            mean_score=mean_score, mean_iou_prev=mean_iou, tip_jitter_px=jitter, missing_frac=missing,
+            mean_propagation=_mean(s.propagation_confidence for s in signals),
         ),
     )
 
@@ -163,6 +172,7 @@ def frame_difficulty(signals: Sequence[ProposalSignal]) -> float | None:
         mean_iou_prev=_mean(s.iou_prev for s in signals),
         tip_jitter_px=_mean(s.tip_jump_px for s in signals),
         missing_frac=1.0 if any(s.tool_missing for s in signals) else 0.0,
+        mean_propagation=_mean(s.propagation_confidence for s in signals),
     )
 
 

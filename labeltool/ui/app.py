@@ -23,11 +23,12 @@ from labeltool.ui.screen import Screen
 from labeltool.ui.state import EditorState, PageState, points_from_value
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+SCRIPTS = ("shortcuts.js", "timeline.js")  # loaded into the page head, in this order
 EVENT_OPTS: dict[str, Any] = {"show_progress": "hidden", "queue": False}
 
 # Which parts of the page each kind of event may change: fewer outputs, less work in the browser.
 OUT_FRAME = ("overview", "header", "status", "view", "points", "editor", "editor_state")
-OUT_OPEN = OUT_FRAME + ("queue", "progress", "meta")
+OUT_OPEN = OUT_FRAME + ("queue", "progress", "timeline", "meta")
 OUT_LIGHT = ("header", "status", "view", "progress")  # the queue follows in a chained event
 OUT_PAINT = ("overview", "header", "status", "view", "editor_state")
 
@@ -49,7 +50,8 @@ def page_assets() -> dict[str, Any]:
         font_mono=["JetBrains Mono", "Menlo", "Consolas", "monospace"],
         radius_size=gr.themes.sizes.radius_sm, text_size=gr.themes.sizes.text_sm, spacing_size=gr.themes.sizes.spacing_sm,
     )
-    return {"css": static_text("labeltool.css"), "head": f"<script>{static_text('shortcuts.js')}</script>", "theme": theme}
+    scripts = "".join(f"<script>{static_text(name)}</script>" for name in SCRIPTS)
+    return {"css": static_text("labeltool.css"), "head": scripts, "theme": theme}
 
 
 def html(value: str = "", **kwargs: Any) -> Any:
@@ -107,6 +109,11 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                                                    default_size=10),
                                     eraser=gr.Eraser(default_size=12), buttons=[], height=560, container=False,
                                 )
+                        # The strip is drawn by static/timeline.js into lt-timeline; lt-timeline-data
+                        # carries its cells (replaced by the server, never shown).
+                        html('<div class="lt-tl"><canvas class="lt-tl-canvas"></canvas>'
+                             '<div class="lt-tl-tip" hidden></div></div>', elem_id="lt-timeline")
+                        timeline = html(elem_id="lt-timeline-data")
                         with gr.Row(elem_classes="lt-nav"):
                             prev_btn = gr.Button("◀ Prev (p)", elem_id="lt-prev", size="sm")
                             next_btn = gr.Button("Next (n) ▶", elem_id="lt-next", size="sm", variant="primary")
@@ -154,8 +161,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                     gr.Markdown("The dashboard is not installed in this build.")
 
         comps = {"overview": overview, "header": header, "status": status, "view": view_st, "points": points_st,
-                 "queue": queue, "progress": progress, "meta": meta, "editor": editor, "editor_state": editor_st,
-                 "videos": videos, "user": user_html, "dashboard": dash_tab}
+                 "queue": queue, "progress": progress, "timeline": timeline, "meta": meta, "editor": editor,
+                 "editor_state": editor_st, "videos": videos, "user": user_html, "dashboard": dash_tab}
         # The Gradio boundary: what the gr.State components hold, as the handlers' typed state.
         typed = {id(view_st): PageState.from_value, id(editor_st): EditorState.from_value,
                  id(points_st): points_from_value}
@@ -189,10 +196,10 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             _call.__dict__["__signature__"], _call.__annotations__ = _signature(len(inputs), with_event)
             dep = trigger(_call, inputs=inputs, outputs=[comps[n] for n in order], **{**EVENT_OPTS, **opts})
             if then_queue:  # the queue table follows, after the answer to the click is on screen
-                dep.then(queue_refresh, inputs=[view_st], outputs=[queue, progress], **EVENT_OPTS)
+                dep.then(queue_refresh, inputs=[view_st], outputs=[queue, progress, timeline], **EVENT_OPTS)
 
         def queue_refresh(state: Any, request: Any) -> tuple:
-            return h.on_queue(PageState.from_value(state), request).as_tuple(["queue", "progress"])
+            return h.on_queue(PageState.from_value(state), request).as_tuple(["queue", "progress", "timeline"])
 
         queue_refresh.__annotations__ = {"request": gr.Request}  # resolved here, not from a string
 

@@ -154,7 +154,7 @@ class UiHandlers(EditHandlers):
         """Queue and progress only (run right after every edit)."""
         if page is None:
             return Screen()
-        return queue_screen(self.items(self.user(request), page.video_id))
+        return queue_screen(self.items(self.user(request), page.video_id), page.video_id)
 
     def on_tool(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
                 request: Any) -> Screen:

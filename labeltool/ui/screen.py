@@ -9,8 +9,8 @@ in the browser (``gr.skip()``):
 - :func:`frame_screen` — the frame redrawn: image, header, status, page state, points, and
   the paint editor as :class:`Paint` says;
 - :func:`open_screen` — a frame opened from the video picker: :func:`frame_screen` plus the
-  queue, the progress bar and the video's metadata;
-- :func:`queue_screen` — the queue table and progress bar (the refresh after every edit).
+  queue, the progress bar, the timeline and the video's metadata;
+- :func:`queue_screen` — the queue table, progress bar and timeline (the refresh after every edit).
 
 Images are encoded with OpenCV straight into Gradio's file cache (a path, not pixels, goes
 to the browser).
@@ -21,6 +21,7 @@ from __future__ import annotations
 import enum
 import threading
 from collections import OrderedDict
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -44,6 +45,7 @@ class Screen:
     points: Points | None = None
     queue: Any = None
     progress: Any = None
+    timeline: Any = None
     meta: Any = None
     editor: Any = None
     editor_state: EditorState | None = None
@@ -116,16 +118,20 @@ def frame_screen(
 
 
 def open_screen(view: FrameView, tool: str, editor: EditorState, items: list[FrameItem], *,
-                message: str = "") -> Screen:
-    """A frame opened from the picker: the frame, the queue, the progress bar, the video's metadata."""
+                message: str = "", gold: Iterable[int] = ()) -> Screen:
+    """A frame opened from the picker: the frame, the queue, the progress bar, the timeline, the
+    video's metadata (``gold``: frame ids to mark gold on the timeline; none for residents)."""
     screen = frame_screen(view, tool, editor, message=message)
     screen.queue, screen.progress = views.queue_html(items), views.progress_html(items)
+    screen.timeline = views.timeline_html(items, view.video_id, gold=gold)
     screen.meta = views.meta_html(view)
     return screen
 
 
-def queue_screen(items: list[FrameItem]) -> Screen:
-    return Screen(queue=views.queue_html(items), progress=views.progress_html(items))
+def queue_screen(items: list[FrameItem], video_id: int, *, gold: Iterable[int] = ()) -> Screen:
+    """The queue, the progress bar and the timeline (the refresh after every edit)."""
+    return Screen(queue=views.queue_html(items), progress=views.progress_html(items),
+                  timeline=views.timeline_html(items, video_id, gold=gold))
 
 
 def cache_jpeg(rgb: Any, name: str) -> str:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import html
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
+from labeltool.curate import timeline
 from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
@@ -139,6 +141,14 @@ def queue_html(items: list[FrameItem]) -> str:
             f'<table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
 
 
+def timeline_html(items: list[FrameItem], video_id: int, *, gold: Iterable[int] = ()) -> str:
+    """The timeline's data for ``static/timeline.js``: one 4-character cell per frame
+    (:mod:`labeltool.curate.timeline`); the browser repaints only the cells that changed."""
+    cells = timeline.encode(timeline.timeline_cells(items, gold=gold))
+    return (f'<div class="lt-tl-data" data-video="{int(video_id)}" data-n="{len(items)}" '
+            f'data-low="{timeline.LOW_SHADE}" data-cells="{esc(cells)}"></div>')
+
+
 def progress_html(items: list[FrameItem]) -> str:
     return progress_bar(sum(1 for it in items if it.done), len(items))
 
@@ -163,6 +173,7 @@ def shortcuts_html() -> str:
         ("d", "frame difficult"), ("s", "swap left/right"),
         ("1 / 2", "left / right tool"), ("t", "tip mode"), ("+ / -", "positive / negative point"),
         ("f", "refine from points"), ("b / e", "brush / eraser"), ("v", "review view"),
+        ("l / shift+l", "next / previous low-confidence frame"),
         ("ctrl+z", "undo"), ("ctrl+shift+z", "redo"),
     ]
     body = "".join(f"<tr><td><kbd>{esc(k)}</kbd></td><td>{esc(v)}</td></tr>" for k, v in keys)

@@ -84,3 +84,18 @@ def test_stratum_keys_and_level_fallbacks():
     assert parse_levels("difficulty, skill") == ("skill", "difficulty")
     with pytest.raises(ValueError, match="unknown stratum factor"):
         parse_levels("skill,colour")
+
+
+def test_a_propagations_confidence_is_one_more_component_of_the_frame_difficulty():
+    from labeltool.sample.strata import ProposalSignal, frame_difficulty
+
+    plain = ProposalSignal.from_flags(frame_index=0, tool="left", score=None, flags={"iou_prev": 0.9})
+    sure = ProposalSignal.from_flags(frame_index=0, tool="left", score=None,
+                                     flags={"iou_prev": 0.9, "propagation_confidence": 0.99})
+    unsure = ProposalSignal.from_flags(frame_index=0, tool="left", score=None,
+                                       flags={"iou_prev": 0.9, "propagation_confidence": 0.2})
+    # components: consistency 0.1, missing 0, and (when flagged) propagation 1 - confidence
+    assert frame_difficulty([plain]) == pytest.approx((0.1 + 0.0) / 2)
+    assert frame_difficulty([sure]) == pytest.approx((0.1 + 0.0 + 0.01) / 3)
+    assert frame_difficulty([unsure]) == pytest.approx((0.1 + 0.0 + 0.8) / 3)
+    assert frame_difficulty([unsure]) > frame_difficulty([plain]) > frame_difficulty([sure])
