@@ -20,17 +20,17 @@ from labeltool.store import Store
 from labeltool.ui import views
 from labeltool.ui.handlers import POINT_MODES, UiConfig, UiHandlers
 from labeltool.ui.screen import Screen
-from labeltool.ui.state import EditorState, PageState, points_from_value
+from labeltool.ui.state import DEFAULT_OPACITY, EditorState, PageState, points_from_value
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
-SCRIPTS = ("shortcuts.js", "timeline.js")  # loaded into the page head, in this order
+SCRIPTS = ("shortcuts.js", "timeline.js", "painter.js")  # loaded into the page head, in this order
 EVENT_OPTS: dict[str, Any] = {"show_progress": "hidden", "queue": False}
 
 # Which parts of the page each kind of event may change: fewer outputs, less work in the browser.
-OUT_FRAME = ("overview", "header", "status", "view", "points", "editor", "editor_state")
+OUT_FRAME = ("overview", "header", "status", "view", "points", "editor", "editor_state", "paint_ack")
 OUT_OPEN = OUT_FRAME + ("queue", "progress", "timeline", "meta")
 OUT_LIGHT = ("header", "status", "view", "progress")  # the queue follows in a chained event
-OUT_PAINT = ("overview", "header", "status", "view", "editor_state")
+OUT_PAINT = ("overview", "header", "status", "view", "editor", "editor_state", "paint_ack")
 
 
 def static_text(name: str) -> str:
@@ -101,14 +101,15 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                                     elem_id="lt-overview", buttons=["fullscreen"], container=False,
                                 )
                             with gr.Tab("Paint", id="paint") as paint_tab:
-                                editor = gr.ImageEditor(
-                                    label="Paint mask", show_label=False, type="numpy", image_mode="RGBA", format="png",
-                                    sources=[], transforms=[], canvas_size=(640, 480), elem_id="lt-editor",
-                                    layers=gr.LayerOptions(allow_additional_layers=False, layers=["mask"]),
-                                    brush=gr.Brush(colors=["rgb(38,139,255)", "rgb(255,149,0)"], color_mode="fixed",
-                                                   default_size=10),
-                                    eraser=gr.Eraser(default_size=12), buttons=[], height=560, container=False,
-                                )
+                                # The painter (static/painter.js) draws itself into lt-editor; the server
+                                # puts what it loads into lt-paint-src and its answers into lt-paint-ack;
+                                # strokes go out through lt-paint-data and lt-paint-send (nothing is uploaded).
+                                html('<div class="lt-painter"></div>', elem_id="lt-editor")
+                                editor = html(elem_id="lt-paint-src", elem_classes="lt-hidden")
+                                paint_ack = html(elem_id="lt-paint-ack", elem_classes="lt-hidden")
+                                paint_data = gr.Textbox(show_label=False, container=False, elem_id="lt-paint-data",
+                                                        elem_classes="lt-hidden", max_lines=1)
+                                paint_send = gr.Button("send stroke", elem_id="lt-paint-send", elem_classes="lt-hidden")
                         # The strip is drawn by static/timeline.js into lt-timeline; lt-timeline-data
                         # carries its cells (replaced by the server, never shown).
                         html('<div class="lt-tl"><canvas class="lt-tl-canvas"></canvas>'
@@ -151,6 +152,10 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                             prop_n = gr.Number(value=5, precision=0, minimum=1, maximum=60, label="next N frames",
                                                elem_id="lt-prop-n", min_width=90)
                             prop_btn = gr.Button("Propagate", elem_id="lt-propagate", size="sm")
+                        html('<div class="lt-group">View</div>')
+                        opacity = gr.Slider(0, 100, value=round(DEFAULT_OPACITY * 100), step=1, label="Mask opacity %",
+                                            elem_id="lt-opacity")
+                        contour = gr.Checkbox(value=False, label="Contours only", elem_id="lt-contour")
                         with gr.Accordion("Keyboard shortcuts", open=False):
                             html(views.shortcuts_html())
             build = _dashboard_builder()
@@ -162,7 +167,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
 
         comps = {"overview": overview, "header": header, "status": status, "view": view_st, "points": points_st,
                  "queue": queue, "progress": progress, "timeline": timeline, "meta": meta, "editor": editor,
-                 "editor_state": editor_st, "videos": videos, "user": user_html, "dashboard": dash_tab}
+                 "editor_state": editor_st, "paint_ack": paint_ack, "videos": videos, "user": user_html, "dashboard": dash_tab}
         # The Gradio boundary: what the gr.State components hold, as the handlers' typed state.
         typed = {id(view_st): PageState.from_value, id(editor_st): EditorState.from_value,
                  id(points_st): points_from_value}
@@ -231,10 +236,11 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             wire(btn.click, fn, base, OUT_FRAME, then_queue=True)
         wire(difficult_btn.click, h.on_difficult, base, OUT_LIGHT, then_queue=True)
         wire(prop_btn.click, h.on_propagate, [*base, prop_n], OUT_FRAME, show_progress="minimal", then_queue=True)
-        wire(editor.input, h.on_paint, [editor, view_st, tool, editor_st], OUT_PAINT, trigger_mode="always_last",
-             then_queue=True)
+        wire(paint_send.click, h.on_paint, [paint_data, view_st, tool, editor_st], OUT_PAINT, then_queue=True)
         # Edits save as they are made; Save sends again what a full disk or read-only database refused.
-        wire(save_btn.click, h.on_save, [editor, view_st, tool, editor_st], OUT_FRAME, then_queue=True)
+        wire(save_btn.click, h.on_save, [paint_data, view_st, tool, editor_st], OUT_FRAME, then_queue=True)
+        for control in (opacity.release, contour.input):
+            wire(control, h.on_display, [*with_points, opacity, contour], OUT_FRAME, name="display")
     blocks.labeltool_handlers = h  # the bench reads server-side timings from here
     return blocks
 

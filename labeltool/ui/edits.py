@@ -25,7 +25,7 @@ from labeltool.store import Store, StoreError
 from labeltool.store.faults import storage_fault
 from labeltool.store.labels import EditConflict
 from labeltool.ui.messages import SAVE_AGAIN, conflict_message, fault_message
-from labeltool.ui.render import LayerError, editor_layers_to_mask, image_signature
+from labeltool.ui.paint import PaintError, PaintStroke, paint_ack_html
 from labeltool.ui.screen import Paint, Screen, frame_screen, light_screen, status_screen
 from labeltool.ui.state import EditorState, PageState, PendingEdit, Points
 
@@ -138,8 +138,8 @@ class EditHandlers(ABC):
         """Save again what a full disk or a read-only database left unsaved.
 
         A tip kept in the editor state is saved on its own frame (with the version it was set
-        on, so a change made meanwhile is a conflict); on the Paint tab the editor's current
-        mask is saved as a stroke would be. Anything else was saved as it was made.
+        on, so a change made meanwhile is a conflict); on the Paint tab the painter's last stroke
+        (``value``, its whole mask) is saved as a stroke is. Anything else was saved as it was made.
         """
         self.user(request)  # only a logged-in user learns what waits
         editor = editor or EditorState()
@@ -150,7 +150,7 @@ class EditHandlers(ABC):
                                video_id=pending.video_id, frame_index=pending.frame_index)
             return self.save_tip(request, page, tool, editor, pending.tip_xy, tool=pending.tool,
                                  version=pending.version)
-        if editor.active and value and value.get("background") is not None:
+        if editor.active and isinstance(value, str) and value.strip():
             return self.on_paint(value, page, tool, editor, request)
         return status_screen("nothing waits to be saved: every change is saved as you make it", "info")
 
@@ -226,42 +226,47 @@ class EditHandlers(ABC):
 
     def on_paint(self, value: Any, page: PageState | None, tool: str, editor: EditorState | None,
                  request: Any) -> Screen:
-        """A brush or eraser stroke: save the painted layer to the frame it was painted on."""
+        """A brush or eraser stroke: save the painted mask to the frame it was painted on.
+
+        ``value`` is the painter's stroke (:class:`~labeltool.ui.paint.PaintStroke` JSON): the
+        tool's whole mask with its frame and the label version it was painted on. Every answer
+        carries an acknowledgement for the painter (the version the stroke made, or that it was
+        kept unsaved), so it sends its next stroke on the right version.
+        """
         user, editor = self.user(request), editor or EditorState()
-        if not value or value.get("background") is None or page is None:
-            return Screen()
-        sig = image_signature(value["background"])
-        entry = editor.entry_for(sig)
-        if entry is None:
-            return status_screen(
-                "this stroke could not be matched to a frame and was not saved; reload the page and paint again",
-                "error")
-        is_current = entry.frame_id == page.frame_id
-        expected = page.versions.get(entry.tool, entry.version) if is_current and entry.tool == tool else entry.version
         try:
-            mask = editor_layers_to_mask(value, (int(value["background"].shape[0]), int(value["background"].shape[1])))
-            result = actions.save_mask(self.store, user, entry.video_id, entry.frame_index, entry.tool, expected, mask)
-        except LayerError as exc:
+            stroke = PaintStroke.parse(value)
+        except PaintError as exc:
             return status_screen(str(exc), "error")
-        except EditConflict as exc:
-            return status_screen(conflict_message(exc, what="Stroke") + " Press v then b to paint on it.", "error")
+        what = f"Your painted {stroke.tool} mask (frame {stroke.frame_index})"
+
+        def answer(screen: Screen, *, version: int | None, saved: bool, error: str = "") -> Screen:
+            screen.paint_ack = paint_ack_html(stroke, version=version, saved=saved, error=error)
+            return screen
+
+        try:
+            result = actions.save_mask(self.store, user, stroke.video_id, stroke.frame_index, stroke.tool,
+                                       stroke.version, stroke.mask())
+        except EditConflict as exc:  # show the stored label, on the painter too
+            screen = status_screen(conflict_message(exc, what="Stroke"), "error")
+            if page is not None and (page.video_id, page.frame_index) == (stroke.video_id, stroke.frame_index):
+                view = self.view(user, page.video_id, page.frame_index)
+                screen = frame_screen(view, tool, editor, kind="error", message=conflict_message(exc, what="Stroke"),
+                                      paint=Paint.REDRAW if editor.active else Paint.KEEP)
+            return answer(screen, version=exc.current.version, saved=False, error="conflict")
         except StoreError as exc:
-            return status_screen(str(exc), "error")
-        except DBAPIError as exc:  # the editor keeps the painted layer: Save sends it again
+            return answer(status_screen(str(exc), "error"), version=None, saved=False, error="refused")
+        except DBAPIError as exc:  # the painter keeps the mask: Save sends it again
             fault = storage_fault(exc)
             if fault is None:
                 raise
-            return status_screen(fault_message(
-                fault, SAVE_AGAIN, kept=f"Your painted {entry.tool} mask (frame {entry.frame_index})"), "error")
-        if not result.changed:
-            return Screen()
-        saved = result.records[entry.tool].version
-        editor = editor.with_saved(sig, saved)
-        if not is_current:
-            screen = status_screen(f"saved your stroke on frame {entry.frame_index} ({entry.tool} v{saved})")
-            screen.editor_state = editor
-            return screen
+            return answer(status_screen(fault_message(fault, SAVE_AGAIN, kept=what), "error"),
+                          version=None, saved=False, error="fault")
+        saved = result.records[stroke.tool].version
+        on_page = page is not None and page.frame_id == stroke.frame_id
+        if not on_page:
+            note = f"saved your stroke on frame {stroke.frame_index} ({stroke.tool} v{saved})"
+            return answer(status_screen(note if result.changed else result.message), version=saved, saved=True)
         view = self.view(user, page.video_id, page.frame_index)
         screen = frame_screen(view, tool, editor, message=result.message, warnings=result.warnings, paint=Paint.KEEP)
-        screen.editor_state = editor
-        return screen
+        return answer(screen, version=saved, saved=True)

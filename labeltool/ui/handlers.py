@@ -164,6 +164,17 @@ class UiHandlers(EditHandlers):
         return frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor or EditorState(),
                             points=points)
 
+    def on_display(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
+                   opacity_pct: Any, contour: Any, request: Any) -> Screen:
+        """The mask opacity (percent) or contours-only changed: kept for the page, frame redrawn."""
+        editor = (editor or EditorState()).with_display(_fraction(opacity_pct, editor), contour)
+        if page is None:
+            return Screen(editor_state=editor)
+        user = self.user(request)
+        screen = frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor, points=points)
+        screen.status, screen.editor_state = None, editor
+        return screen
+
     def on_tab(self, page: PageState | None, tool: str, editor: EditorState | None, active: bool,
                request: Any) -> Screen:
         editor = (editor or EditorState()).with_active(active)
@@ -171,8 +182,15 @@ class UiHandlers(EditHandlers):
             return Screen(editor_state=editor)
         user = self.user(request)
         screen = frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor, paint=Paint.REDRAW)
-        screen.status = None
+        screen.status, screen.editor_state = None, editor
         return screen
+
+
+def _fraction(pct: Any, editor: EditorState | None) -> float:
+    try:
+        return float(pct) / 100.0
+    except (TypeError, ValueError):
+        return (editor or EditorState()).opacity
 
 
 __all__ = ["POINT_MODES", "Screen", "UiConfig", "UiHandlers"]

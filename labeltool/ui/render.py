@@ -2,33 +2,24 @@
 
 Pure functions over numpy arrays:
 
-- :func:`overlay_rgb` draws both tools' masks as translucent colour with an outline, tips as
-  crosshair markers and pending refine clicks as green/red dots on the frame;
-- :func:`mask_to_layer` turns one tool's mask into the RGBA paint layer of the ImageEditor
-  and :func:`layer_to_mask` turns the edited layer back into a mask (brush adds alpha,
-  the eraser removes it);
-- :func:`image_signature` fingerprints the editor background so a late paint event can be
-  matched to the frame it was painted on.
+- :func:`overlay_rgb` draws both tools' masks as translucent colour (at the page's opacity, or
+  outlines only) with an outline, tips as crosshair markers (a dashed ring for an occluded tool)
+  and pending refine clicks as green/red dots on the frame;
+- :func:`mask_to_layer` turns one tool's mask into the RGBA image the painter loads
+  (``static/painter.js``; its alpha is the mask).
 """
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
 TOOL_COLORS: dict[str, tuple[int, int, int]] = {"left": (38, 139, 255), "right": (255, 149, 0)}
 TOOL_LETTER = {"left": "L", "right": "R"}
 FILL_ALPHA = 0.38
-LAYER_ALPHA = 150          # alpha of mask pixels in the paint layer
-LAYER_THRESHOLD = 48       # layer alpha at or above this counts as mask
+LAYER_ALPHA = 255          # alpha of mask pixels in the painter's mask image (0 elsewhere)
 POINT_COLORS = {1: (46, 204, 64), 0: (255, 65, 54)}
-
-
-class LayerError(ValueError):
-    """The edited layer cannot become a mask (the message says how to fix it)."""
 
 
 def _outline(mask: np.ndarray) -> list[np.ndarray]:
@@ -38,11 +29,16 @@ def _outline(mask: np.ndarray) -> list[np.ndarray]:
     return list(contours)
 
 
-def draw_tip(img: np.ndarray, tip_xy: tuple[float, float], color: tuple[int, int, int], *, warn: bool = False) -> None:
-    """A crosshair with a white halo at the tip (red ring when the tip is off its mask)."""
+def draw_tip(img: np.ndarray, tip_xy: tuple[float, float], color: tuple[int, int, int], *, warn: bool = False,
+             occluded: bool = False) -> None:
+    """A crosshair with a white halo at the tip (red ring when the tip is off its mask, a dotted
+    ring when the tool is occluded: the tip is where it would be, hidden)."""
     import cv2
 
     x, y = int(round(tip_xy[0])), int(round(tip_xy[1]))
+    if occluded:
+        for a in range(0, 360, 30):
+            cv2.ellipse(img, (x, y), (16, 16), 0, a, a + 15, (255, 255, 255), 2, cv2.LINE_AA)
     for c, t in (((255, 255, 255), 4), (color, 2)):
         cv2.circle(img, (x, y), 7, c, t, cv2.LINE_AA)
         cv2.line(img, (x - 12, y), (x - 4, y), c, t, cv2.LINE_AA)
@@ -69,8 +65,12 @@ def overlay_rgb(
     active_tool: str | None = None,
     points: Sequence[tuple[float, float, int]] = (),
     warn_tools: Sequence[str] = (),
+    fill_alpha: float = FILL_ALPHA,
+    contour_only: bool = False,
+    occluded_tools: Sequence[str] = (),
 ) -> np.ndarray:
-    """The frame with coloured masks, outlines, tip markers and refine clicks drawn on it."""
+    """The frame with coloured masks (fill at ``fill_alpha``, none with ``contour_only``), outlines,
+    tip markers and refine clicks drawn on it."""
     import cv2
 
     img = np.array(rgb, dtype=np.uint8, copy=True)
@@ -79,15 +79,16 @@ def overlay_rgb(
         if roi is None:
             continue
         active = active_tool is None or tool == active_tool
-        alpha = int(256 * (FILL_ALPHA if active else FILL_ALPHA * 0.6))
+        alpha = 0 if contour_only else int(256 * min(max(fill_alpha, 0.0), 1.0) * (1.0 if active else 0.6))
         sub, m = img[roi], mask[roi]
-        color = np.array(TOOL_COLORS[tool], np.uint16)
-        sub[m] = ((sub[m].astype(np.uint16) * (256 - alpha) + color * alpha) >> 8).astype(np.uint8)
+        if alpha:
+            color = np.array(TOOL_COLORS[tool], np.uint16)
+            sub[m] = ((sub[m].astype(np.uint16) * (256 - alpha) + color * alpha) >> 8).astype(np.uint8)
         contours = _outline(m)
         cv2.drawContours(sub, contours, -1, TOOL_COLORS[tool], 2 if active else 1, cv2.LINE_AA)
     for tool, tip in (tips or {}).items():
         if tip is not None:
-            draw_tip(img, tip, TOOL_COLORS[tool], warn=tool in warn_tools)
+            draw_tip(img, tip, TOOL_COLORS[tool], warn=tool in warn_tools, occluded=tool in occluded_tools)
     for x, y, label in points:
         cv2.circle(img, (int(round(x)), int(round(y))), 6, (255, 255, 255), -1, cv2.LINE_AA)
         cv2.circle(img, (int(round(x)), int(round(y))), 4, POINT_COLORS[1 if label else 0], -1, cv2.LINE_AA)
@@ -100,48 +101,3 @@ def mask_to_layer(mask: np.ndarray, tool: str) -> np.ndarray:
     layer = np.zeros((h, w, 4), np.uint8)
     layer[mask.astype(bool)] = (*TOOL_COLORS[tool], LAYER_ALPHA)
     return layer
-
-
-def layer_to_mask(layer: Any, size_hw: tuple[int, int]) -> np.ndarray:
-    """The mask painted in an ImageEditor layer (alpha ≥ :data:`LAYER_THRESHOLD`).
-
-    Raises :class:`LayerError` when the layer is not an image of the frame's size.
-    """
-    arr = np.asarray(layer)
-    h, w = size_hw
-    if arr.ndim not in (2, 3) or arr.dtype != np.uint8:
-        raise LayerError(f"the edited mask is not an image (got shape {arr.shape}, {arr.dtype}); reload the frame")
-    if arr.shape[:2] != (h, w):
-        raise LayerError(
-            f"the edited mask is {arr.shape[1]}x{arr.shape[0]} but the frame is {w}x{h}; "
-            "reload the frame and paint again (do not resize or crop the canvas)"
-        )
-    if arr.ndim == 2:
-        return arr >= 128
-    if arr.shape[2] == 4:
-        return arr[..., 3] >= LAYER_THRESHOLD
-    return arr.max(axis=2) >= 128
-
-
-def editor_layers_to_mask(value: Mapping[str, Any] | None, size_hw: tuple[int, int]) -> np.ndarray:
-    """Union of the mask painted in every layer of an ImageEditor value."""
-    if not value or not value.get("layers"):
-        raise LayerError("the editor sent no paint layer; reload the frame and paint again")
-    out = np.zeros(size_hw, bool)
-    for layer in value["layers"]:
-        out |= layer_to_mask(layer, size_hw)
-    return out
-
-
-def image_signature(rgb: np.ndarray) -> str:
-    """Exact fingerprint of an image's RGB pixels."""
-    arr = np.ascontiguousarray(np.asarray(rgb)[..., :3], dtype=np.uint8)
-    return hashlib.blake2b(arr.tobytes(), digest_size=12).hexdigest()
-
-
-def image_thumb(rgb: np.ndarray) -> np.ndarray:
-    """A 40x30 grey thumbnail used when an exact fingerprint does not match."""
-    import cv2
-
-    gray = np.asarray(rgb)[..., :3].astype(np.float32).mean(axis=2)
-    return cv2.resize(gray, (40, 30), interpolation=cv2.INTER_AREA)

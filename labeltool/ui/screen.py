@@ -30,8 +30,8 @@ from labeltool.curate.queue import FrameItem
 from labeltool.images import rgb_to_jpeg, rgb_to_png
 from labeltool.record import LabelRecord
 from labeltool.ui import views
-from labeltool.ui.render import image_signature
-from labeltool.ui.state import EditorEntry, EditorState, PageState, Points
+from labeltool.ui.paint import paint_src_html
+from labeltool.ui.state import EditorState, PageState, Points
 
 
 @dataclass
@@ -47,8 +47,9 @@ class Screen:
     progress: Any = None
     timeline: Any = None
     meta: Any = None
-    editor: Any = None
+    editor: Any = None       # what the painter is to load (labeltool.ui.paint.paint_src_html)
     editor_state: EditorState | None = None
+    paint_ack: Any = None    # the answer to a stroke (labeltool.ui.paint.paint_ack_html)
     videos: Any = None
     user: Any = None
     dashboard: Any = None
@@ -58,8 +59,9 @@ class Screen:
         return [f.name for f in fields(cls)]
 
     def status_only(self) -> Screen:
-        """The same answer without anything that redraws the frame (for a superseded event)."""
-        return Screen(status=self.status)
+        """The same answer without anything that redraws the frame (for a superseded event); a
+        stroke's answer stays, so the painter learns the version its stroke made."""
+        return Screen(status=self.status, paint_ack=self.paint_ack)
 
     def as_tuple(self, names: list[str]) -> tuple:
         """The values for Gradio, in ``names`` order: page state back to plain dicts, skips for ``None``."""
@@ -102,19 +104,22 @@ def frame_screen(
     page = PageState.of(view)
     points = list(points or [])
     screen = Screen(
-        overview=cache_jpeg(views.overview_image(view, tool, points), "frame.jpeg"),
+        overview=cache_jpeg(views.overview_image(view, tool, points, opacity=editor.opacity, contour=editor.contour),
+                            "frame.jpeg"),
         header=views.frame_header(page, view.labels), status=views.status_html(message, kind, warnings),
         view=page, points=points,
     )
     if paint is Paint.REDRAW or (paint is Paint.FOLLOW and editor.active):
-        value = views.editor_value(view, tool)
-        entry = EditorEntry(sig=image_signature(value["background"]), video_id=view.video_id,
-                            frame_index=view.frame_index, frame_id=view.frame_id, tool=tool,
-                            version=view.labels[tool].version)
-        screen.editor = {"background": cache_png(value["background"], "frame.png"),
-                         "layers": [cache_png(value["layers"][0], "mask.png")], "composite": None}
-        screen.editor_state = editor.remember(entry)
+        screen.editor = painter_screen(view, tool, editor)
     return screen
+
+
+def painter_screen(view: FrameView, tool: str, editor: EditorState) -> str:
+    """What the painter loads for ``tool`` on this frame (two images in Gradio's cache)."""
+    bg, mask = views.editor_images(view, tool, opacity=editor.opacity, contour=editor.contour)
+    return paint_src_html(video_id=view.video_id, frame_index=view.frame_index, frame_id=view.frame_id, tool=tool,
+                          version=view.labels[tool].version, size_hw=view.size_hw,
+                          background=cache_jpeg(bg, "paint.jpeg"), mask=cache_png(mask, "mask.png"))
 
 
 def open_screen(view: FrameView, tool: str, editor: EditorState, items: list[FrameItem], *,

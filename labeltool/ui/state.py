@@ -1,9 +1,9 @@
 """What the browser page holds between events, typed, and converted once at the Gradio boundary.
 
 A page keeps three ``gr.State`` values (held by the server, per browser tab): the frame on
-screen (:class:`PageState`), the pending refine points, and the paint editor's bookkeeping
-(:class:`EditorState`: which frame each editor background belongs to, and the edit a full disk
-or a read-only database left unsaved, :class:`PendingEdit`). Gradio holds them as plain
+screen (:class:`PageState`), the pending refine points, and the editor's bookkeeping
+(:class:`EditorState`: whether the Paint tab is open, how masks are drawn — opacity, contours
+only — and the edit a full disk or a read-only database left unsaved, :class:`PendingEdit`). Gradio holds them as plain
 dicts (JSON-safe, the same whether they come from the page or through Gradio's API);
 :mod:`labeltool.ui.app` turns them into these dataclasses with ``from_value`` before a handler
 runs and back with ``to_value`` after it, so handlers only ever see the typed form.
@@ -21,7 +21,7 @@ from typing import Any
 from labeltool.curate.frames import FrameView
 from labeltool.record import LabelRecord
 
-MAX_EDITOR_ENTRIES = 8  # editor backgrounds remembered per page (late paint events find their frame)
+DEFAULT_OPACITY = 0.38  # mask fill opacity of the overlays (0: contours only show)
 Points = list[list[float]]  # refine clicks ``[x, y, label]`` (label 1 = positive, 0 = negative)
 
 
@@ -119,54 +119,29 @@ class PendingEdit:
 
 
 @dataclass(frozen=True)
-class EditorEntry:
-    """One background the paint editor was given: which frame, tool and label version it shows."""
-
-    sig: str  # exact fingerprint of the background pixels (labeltool.ui.render.image_signature)
-    video_id: int
-    frame_index: int
-    frame_id: int
-    tool: str
-    version: int
-
-    @classmethod
-    def from_value(cls, value: Any) -> EditorEntry | None:
-        try:
-            return cls(sig=str(value["sig"]), video_id=int(value["video_id"]), frame_index=int(value["frame_index"]),
-                       frame_id=int(value["frame_id"]), tool=str(value["tool"]), version=int(value["version"]))
-        except (KeyError, TypeError, ValueError):
-            return None
-
-    def to_value(self) -> dict[str, Any]:
-        return {"sig": self.sig, "video_id": self.video_id, "frame_index": self.frame_index,
-                "frame_id": self.frame_id, "tool": self.tool, "version": self.version}
-
-
-@dataclass(frozen=True)
 class EditorState:
-    """The paint editor's bookkeeping: open or not, its recent backgrounds, an unsaved edit."""
+    """The editor's bookkeeping: Paint tab open or not, how masks are drawn, an unsaved edit."""
 
     active: bool = False                 # the Paint tab is open: frame changes redraw the editor
-    entries: tuple[EditorEntry, ...] = ()  # newest first, at most MAX_EDITOR_ENTRIES
     pending: PendingEdit | None = None
-
-    def entry_for(self, sig: str) -> EditorEntry | None:
-        return next((e for e in self.entries if e.sig == sig), None)
-
-    def remember(self, entry: EditorEntry) -> EditorState:
-        """``entry`` first (replacing an older one of the same background), oldest dropped."""
-        rest = tuple(e for e in self.entries if e.sig != entry.sig)
-        return replace(self, entries=((entry,) + rest)[:MAX_EDITOR_ENTRIES])
-
-    def with_saved(self, sig: str, version: int) -> EditorState:
-        """The background ``sig`` now shows ``version`` of its label (a stroke on it was saved)."""
-        return replace(self, entries=tuple(replace(e, version=version) if e.sig == sig else e for e in self.entries))
+    opacity: float = DEFAULT_OPACITY      # fill opacity of the masks in Review (the painter reads the slider)
+    contour: bool = False                 # draw masks as outlines only
 
     def with_active(self, active: bool) -> EditorState:
         return replace(self, active=bool(active))
 
     def with_pending(self, pending: PendingEdit | None) -> EditorState:
         return replace(self, pending=pending)
+
+    def with_display(self, opacity: Any, contour: Any) -> EditorState:
+        """Mask fill opacity (a fraction, clipped to ``[0, 1]``; unreadable: unchanged) and contours-only."""
+        try:
+            value = float(opacity)
+        except (TypeError, ValueError):
+            value = self.opacity
+        if value != value:  # NaN
+            value = self.opacity
+        return replace(self, opacity=min(max(value, 0.0), 1.0), contour=bool(contour))
 
     @classmethod
     def from_value(cls, value: Any) -> EditorState:
@@ -175,12 +150,11 @@ class EditorState:
             return value
         if not isinstance(value, dict):
             return cls()
-        entries = tuple(e for e in (EditorEntry.from_value(v) for v in value.get("entries") or []) if e is not None)
-        return cls(active=bool(value.get("active")), entries=entries[:MAX_EDITOR_ENTRIES],
-                   pending=PendingEdit.from_value(value.get("pending")))
+        return cls(active=bool(value.get("active")), pending=PendingEdit.from_value(value.get("pending")),
+                   ).with_display(value.get("opacity", DEFAULT_OPACITY), value.get("contour", False))
 
     def to_value(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"active": self.active, "entries": [e.to_value() for e in self.entries]}
+        out: dict[str, Any] = {"active": self.active, "opacity": self.opacity, "contour": self.contour}
         if self.pending is not None:
             out["pending"] = self.pending.to_value()
         return out
@@ -193,5 +167,4 @@ def points_from_value(value: Any) -> Points:
     return [[float(p[0]), float(p[1]), int(p[2])] for p in value if isinstance(p, (list, tuple)) and len(p) == 3]
 
 
-__all__ = ["MAX_EDITOR_ENTRIES", "EditorEntry", "EditorState", "PageState", "PendingEdit", "Points",
-           "points_from_value"]
+__all__ = ["DEFAULT_OPACITY", "EditorState", "PageState", "PendingEdit", "Points", "points_from_value"]

@@ -13,7 +13,7 @@ from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus, frame_difficult
-from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
+from labeltool.ui.render import FILL_ALPHA, TOOL_COLORS, mask_to_layer, overlay_rgb
 from labeltool.ui.state import PageState
 
 QUEUE_ROWS = 12
@@ -29,7 +29,8 @@ def esc(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
-def overview_image(view: FrameView, tool: str, points: list[list[float]] | None = None) -> np.ndarray:
+def overview_image(view: FrameView, tool: str, points: list[list[float]] | None = None, *,
+                   opacity: float = FILL_ALPHA, contour: bool = False) -> np.ndarray:
     labels = view.labels
     warn = [t for t in TOOLS if labels[t].flags.get("tip_outside_mask")]
     return overlay_rgb(
@@ -38,15 +39,19 @@ def overview_image(view: FrameView, tool: str, points: list[list[float]] | None 
         {t: labels[t].tip_xy for t in TOOLS},
         active_tool=tool,
         points=[(float(x), float(y), int(lab)) for x, y, lab in (points or [])],
-        warn_tools=warn,
+        warn_tools=warn, fill_alpha=opacity, contour_only=contour,
+        occluded_tools=[t for t in TOOLS if labels[t].occluded],
     )
 
 
-def editor_value(view: FrameView, tool: str) -> dict[str, Any]:
-    """Background: the frame with the *other* tool drawn faintly; one layer: this tool's mask."""
+def editor_images(view: FrameView, tool: str, *, opacity: float = FILL_ALPHA,
+                  contour: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """What the painter shows: the frame with the *other* tool drawn faintly (RGB), and this
+    tool's mask as an RGBA image whose alpha is the mask."""
     other = "right" if tool == "left" else "left"
-    bg = overlay_rgb(view.rgb, {other: view.labels[other].mask}, {other: view.labels[other].tip_xy}, active_tool=tool)
-    return {"background": bg, "layers": [mask_to_layer(view.labels[tool].mask, tool)], "composite": None}
+    bg = overlay_rgb(view.rgb, {other: view.labels[other].mask}, {other: view.labels[other].tip_xy}, active_tool=tool,
+                     fill_alpha=opacity, contour_only=contour)
+    return bg, mask_to_layer(view.labels[tool].mask, tool)
 
 
 def _chip(tool: str, rec: LabelRecord) -> str:
@@ -172,7 +177,8 @@ def shortcuts_html() -> str:
         ("shift+a", "accept frame"), ("r", "reject tool"), ("x", "tool absent"), ("o", "tool occluded"),
         ("d", "frame difficult"), ("s", "swap left/right"),
         ("1 / 2", "left / right tool"), ("t", "tip mode"), ("+ / -", "positive / negative point"),
-        ("f", "refine from points"), ("b / e", "brush / eraser"), ("v", "review view"),
+        ("f", "refine from points"), ("b / e", "brush / eraser"), ("[ / ]", "brush smaller / larger"),
+        ("v", "review view"), ("z / shift+z / 0", "zoom in / out / fit"), ("arrows", "pan when zoomed"),
         ("l / shift+l", "next / previous low-confidence frame"),
         ("ctrl+z", "undo"), ("ctrl+shift+z", "redo"),
     ]

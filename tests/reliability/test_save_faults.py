@@ -26,7 +26,6 @@ from labeltool.store import Store
 from labeltool.store.faults import FULL, READ_ONLY, storage_fault
 from labeltool.store.models import Revision, User
 from labeltool.ui.handlers import UiHandlers
-from labeltool.ui.render import editor_layers_to_mask
 from labeltool.ui.state import EditorState
 from tests.curate.builders import PASSWORD, label_at, stored_label
 from tests.reliability.faults import integrity, pg_read_only, sqlite_fault, vacuum
@@ -43,7 +42,7 @@ from tests.ui.browser import (
     trigger_id,
     wait_status,
 )
-from tests.ui.requests import ImageClick, read_png, request_for
+from tests.ui.requests import ImageClick, request_for, stroke_json
 
 B = "Suturing_B001"
 MESSAGES = {
@@ -78,11 +77,11 @@ def _revisions(store: Store) -> int:
     return store.read(lambda s: s.scalar(select(func.count()).select_from(Revision)))
 
 
-def _striped(layer: np.ndarray) -> np.ndarray:
+def _striped(mask: np.ndarray) -> np.ndarray:
     """Paint 30 thin stripes: a mask whose RLE is far larger than one database page, so
     saving it needs new pages (what a full disk cannot give)."""
-    out = layer.copy()
-    out[200:260:2, 100:400] = (38, 139, 255, 255)
+    out = mask.copy()
+    out[200:260:2, 100:400] = True
     return out
 
 
@@ -92,8 +91,8 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
     req = request_for(store, "rita")
     vid = _video(store, B)
     paint = h.on_tab(h._open(req, vid, 4, "left", None).view, "left", EditorState(), True, req)
-    bg, layer = read_png(paint.editor["background"]), read_png(paint.editor["layers"][0])
-    value = {"background": bg, "layers": [_striped(layer)], "composite": None}
+    painted = _striped(stored_label(store, vid, 4, "left").mask)
+    value = stroke_json(paint.view, "left", painted)
     before, n_rev, snap = stored_label(store, vid, 4, "left"), _revisions(store), store_snapshot(store)
 
     with fault():
@@ -103,7 +102,8 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
         text = html.unescape(screen.status)
         assert MESSAGES[kind] in text and FIXES[kind] in text, text
         assert "Your painted left mask (frame 4) is kept on this page. Nothing was written." in text
-        assert screen.editor is None and screen.overview is None and screen.view is None  # the page keeps its layer
+        assert screen.editor is None and screen.overview is None and screen.view is None  # the page keeps its mask
+        assert 'data-saved="0"' in screen.paint_ack and 'data-error="fault"' in screen.paint_ack
     assert snapshot_changes(snap, store_snapshot(store)) == {}  # not one row of any table changed
     after = stored_label(store, vid, 4, "left")
     assert (after.version, after.rle, after.status) == (before.version, before.rle, before.status)
@@ -113,7 +113,7 @@ def test_a_refused_paint_stays_in_the_editor_and_save_stores_it_after_the_fault(
     assert "left mask · saved" in saved.status, saved.status
     stored = stored_label(store, vid, 4, "left")
     assert stored.version == before.version + 1 and stored.author == "rita"
-    assert np.array_equal(stored.mask, editor_layers_to_mask(value, (480, 640)))
+    assert np.array_equal(stored.mask, painted)
     assert len(stored.rle["counts"]) > 8192  # the save needed pages beyond the full limit
     assert _revisions(store) == n_rev + 1 and integrity(store) == "ok"
 

@@ -1,14 +1,13 @@
 """Helpers for driving the correction UI in Debian's chromium through Playwright.
 
 Every wait is on page state or on a response, never a fixed time: the frame number on the
-page, the status line, the Review image loaded, the editor holding the frame's layer, the
+page, the status line, the Review image loaded, the painter holding the frame's mask, the
 answer to one button's event (:func:`answer_to`).
 """
 
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -87,41 +86,51 @@ def overview_point(page: Any, x: float, y: float, size_wh: tuple[int, int] = (64
 
 
 def editor_point(page: Any, x: float, y: float, size_wh: tuple[int, int] = (640, 480)) -> tuple[float, float]:
-    """Screen position of image pixel (x, y) on the ImageEditor canvas (centred at its zoom)."""
-    canvas = page.locator("#lt-editor canvas").first
-    bb = canvas.bounding_box()
-    m = re.search(r"(\d+)%", page.inner_text("#lt-editor"))
-    if not m:
-        raise AssertionError("the image editor shows no zoom level; is the Paint tab open?")
-    zoom = int(m.group(1)) / 100.0
+    """Screen position of image pixel (x, y) on the painter (``static/painter.js``), at any zoom: the
+    stage holding the frame is transformed as a whole, so its on-screen box maps pixels linearly."""
+    bb = page.locator("#lt-editor .lt-pt-stage").bounding_box()
+    if not bb or bb["width"] < 10:
+        raise AssertionError("the painter shows no frame; is the Paint tab open?")
     w, h = size_wh
-    cx, cy = bb["x"] + bb["width"] / 2, bb["y"] + bb["height"] / 2
-    return cx + (x + 0.5 - w / 2) * zoom, cy + (y + 0.5 - h / 2) * zoom
+    return bb["x"] + (x + 0.5) * bb["width"] / w, bb["y"] + (y + 0.5) * bb["height"] / h
 
 
 EDITOR_TOOLS = {"b": "Brush", "e": "Erase"}
 
 
-def open_paint(page: Any, tool_button: str) -> None:
-    """Press b or e on a page whose Paint tab was not open yet, and wait until the editor holds
-    the frame: its zoom is set and its layer list shows the layer the server sent ("Layer 1";
-    before that it shows the configured placeholder "mask", and a stroke would be lost when the
-    server's layer replaces it), with the brush or eraser selected."""
-    page.keyboard.press(tool_button)
+def wait_painter(page: Any, timeout_ms: int = 60_000) -> None:
+    """Wait until the painter holds the frame the page shows, its mask loaded."""
     page.wait_for_function(
-        "() => { const e = document.querySelector('#lt-editor');"
-        " return e && e.querySelector('canvas') && /\\d+%/.test(e.innerText) && /Layer 1/.test(e.innerText); }",
-        timeout=60_000,
+        "() => { const p = window.labeltoolPainter && window.labeltoolPainter.state();"
+        " const root = document.querySelector('#lt-editor .lt-painter');"
+        " const f = document.querySelector('#lt-frameno');"
+        " return p && p.src && f && String(p.src.frame) === f.dataset.frame && root && root.dataset.ready"
+        " && root.dataset.ready === `${p.src.frameId}:${p.src.tool}:${p.src.version}`"
+        " && document.querySelector('#lt-editor .lt-pt-stage').getBoundingClientRect().width > 10; }",
+        timeout=timeout_ms,
     )
+
+
+def open_paint(page: Any, tool_button: str) -> None:
+    """Press b or e on a page whose Paint tab was not open yet, and wait until the painter holds the
+    frame (its mask loaded) with the brush or eraser selected."""
+    page.keyboard.press(tool_button)
+    wait_painter(page)
     wait_tool(page, EDITOR_TOOLS[tool_button])
 
 
 def wait_tool(page: Any, label: str, timeout_ms: int = 20_000) -> None:
-    """Wait until the editor's ``label`` tool ("Brush", "Erase") is the selected one."""
+    """Wait until the painter's ``label`` tool ("Brush", "Erase") is the selected one."""
     page.wait_for_function(
-        "(l) => document.querySelector(`#lt-editor button[aria-label=\"${l}\"]`)?.classList.contains('highlight')",
+        "(l) => document.querySelector(`#lt-editor button[aria-label=\"${l}\"]`)?.getAttribute('aria-pressed') === 'true'",
         arg=label, timeout=timeout_ms,
     )
+
+
+def wait_stroke_saved(page: Any, timeout_ms: int = 20_000) -> None:
+    """Wait until the painter has no stroke in flight or queued (every stroke answered)."""
+    page.wait_for_function(
+        "() => { const p = window.labeltoolPainter.state(); return !p.inflight && !p.queued; }", timeout=timeout_ms)
 
 
 def choose_video(page: Any, name: str) -> None:

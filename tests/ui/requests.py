@@ -1,7 +1,9 @@
-"""Calling UI handlers without a browser: real ``gr.Request`` objects, the editor's PNG files."""
+"""Calling UI handlers without a browser: real ``gr.Request`` objects, the editor's PNG files, the
+painter's strokes."""
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -40,3 +42,13 @@ class ImageClick:
 
     def __init__(self, x: float, y: float) -> None:
         self.index = [x, y]
+
+
+def stroke_json(page: Any, tool: str, mask: np.ndarray, *, version: int | None = None, seq: int = 1) -> str:
+    """What the painter sends after a stroke on the frame ``page`` (a PageState) shows: the tool's
+    whole mask as run lengths, with the frame and the label version it was painted on."""
+    from labeltool.ui.paint import mask_to_runs
+
+    return json.dumps({"video_id": page.video_id, "frame_index": page.frame_index, "frame_id": page.frame_id,
+                       "tool": tool, "version": page.versions[tool] if version is None else version,
+                       "size_hw": list(mask.shape), "runs": ",".join(map(str, mask_to_runs(mask))), "seq": seq})

@@ -6,8 +6,10 @@ own video or frames. Screenshots land in ``artifacts/ui/``.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from labeltool.curate.timeline import decode, next_low_confidence
@@ -16,7 +18,19 @@ from labeltool.store import Store
 from labeltool.store.videos import get_video
 from tests.curate.builders import PASSWORD, label_at
 from tests.db import copy_db
-from tests.ui.browser import choose_video, jump, login, rendered, shot, wait_frame
+from tests.ui.browser import (
+    choose_video,
+    editor_point,
+    jump,
+    login,
+    open_paint,
+    rendered,
+    shot,
+    stroke,
+    wait_frame,
+    wait_painter,
+    wait_status,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -145,3 +159,124 @@ def test_low_confidence_keys_jump_to_the_next_and_previous_hard_frame(live, page
     wait_frame(page, 22)
     rendered(page)
     shot(page, "21_low_confidence")
+
+
+def painter(page) -> dict:
+    return page.evaluate("() => window.labeltoolPainter.state()")
+
+
+def test_a_stroke_at_4x_zoom_lands_on_the_pixels_under_the_cursor_and_the_zoom_stays(live, page_for):
+    _, store = live
+    page = page_for("rita")
+    choose_video(page, C)
+    jump(page, 3)
+    open_paint(page, "b")
+    fitted = page.locator("#lt-editor .lt-pt-stage").bounding_box()["width"]
+    page.keyboard.press("z")  # 2x at the centre, and back
+    assert page.evaluate("() => window.labeltoolPainter.zoom().z") == 2
+    page.keyboard.press("0")
+    page.mouse.move(*editor_point(page, 130, 420))
+    for k in range(1, 7):  # x 1.25 at the cursor, six times (the wheel does not wait: we do)
+        page.mouse.wheel(0, -100)
+        page.wait_for_function("(z) => Math.abs(window.labeltoolPainter.zoom().z - z) < 1e-6", arg=1.25 ** k)
+    page.keyboard.press("z")  # 3.81 -> the next level, 4x
+    zoom = page.evaluate("() => window.labeltoolPainter.zoom()")
+    assert zoom["z"] == 4, zoom
+    assert page.locator("#lt-editor .lt-pt-stage").bounding_box()["width"] == pytest.approx(4 * fitted, rel=0.01)
+    before = label_at(store, C, 3, "left")
+    assert not before.mask[410:431, 100:161].any()
+    stroke(page, [(110, 420), (130, 420), (150, 420)])
+    wait_status(page, r"left mask · saved")
+    shot(page, "22_zoomed_stroke")
+    after = label_at(store, C, 3, "left").mask
+    # a 10 px brush from x 110 to 150 on row 420: the pixels under the cursor, and no others
+    assert after[416:425, 110:151].all(), after[410:431, 100:161].sum()
+    new = after & ~before.mask
+    ys, xs = np.nonzero(new)
+    assert 104 <= xs.min() <= 106 and 154 <= xs.max() <= 156 and 414 <= ys.min() <= 416 and 424 <= ys.max() <= 426
+    # the zoom is kept across frames, in the painter and in Review
+    page.keyboard.press("n")
+    wait_frame(page, 4)
+    wait_painter(page)
+    assert page.evaluate("() => window.labeltoolPainter.zoom().z") == 4
+    page.keyboard.press("v")
+    transform = page.eval_on_selector("#lt-overview img", "img => img.style.transform")
+    assert "scale(4)" in transform, transform
+    page.keyboard.press("0")
+    assert page.eval_on_selector("#lt-overview img", "img => img.style.transform") == ""
+
+
+def test_brush_size_keys_show_on_the_cursor_and_set_the_stroke_width(live, page_for):
+    _, store = live
+    page = page_for("rita")
+    choose_video(page, C)
+    jump(page, 5)
+    open_paint(page, "b")
+    page.keyboard.press("]")
+    page.keyboard.press("]")  # 10 -> 12 -> 16 px
+    assert painter(page)["size"] == 16 and "16" in page.inner_text("#lt-editor .lt-pt-size")
+    x, y = editor_point(page, 320, 440)
+    page.mouse.move(x, y)
+    ring = page.locator("#lt-editor .lt-pt-cursor").bounding_box()
+    scale = page.locator("#lt-editor .lt-pt-stage").bounding_box()["width"] / 640
+    assert ring["width"] == pytest.approx(16 * scale, abs=2)  # the ring is the brush, at the zoom shown
+    before = label_at(store, C, 5, "left").mask
+    page.mouse.click(x, y)  # one dab
+    wait_status(page, r"left mask · saved")
+    dab = label_at(store, C, 5, "left").mask & ~before
+    ys, xs = np.nonzero(dab)
+    assert 14 <= xs.max() - xs.min() + 1 <= 18 and 14 <= ys.max() - ys.min() + 1 <= 18
+    page.keyboard.press("[")
+    assert painter(page)["size"] == 12
+
+
+def test_ctrl_z_drops_a_stroke_being_drawn_and_undoes_the_last_saved_one(live, page_for):
+    _, store = live
+    page = page_for("rita")
+    choose_video(page, C)
+    jump(page, 6)
+    open_paint(page, "b")
+    v0 = label_at(store, C, 6, "left").version
+    # while drawing: the stroke is dropped, nothing is sent
+    page.mouse.move(*editor_point(page, 200, 430))
+    page.mouse.down()
+    page.mouse.move(*editor_point(page, 260, 430), steps=4)
+    page.keyboard.press("Control+z")
+    page.mouse.up()
+    rendered(page)
+    assert not painter(page)["inflight"] and label_at(store, C, 6, "left").version == v0
+    # after a stroke: its save is undone on the server, and the painter shows the mask as it was
+    before = label_at(store, C, 6, "left")
+    stroke(page, [(200, 440), (260, 440)])
+    page.keyboard.press("Control+z")  # pressed at once: waits for the stroke's answer, then undoes it
+    wait_status(page, r"undo: left edit")
+    wait_painter(page)
+    after = label_at(store, C, 6, "left")
+    assert after.rle == before.rle and after.version == v0 + 2
+
+
+def test_difficult_and_occluded_are_saved_from_the_keys_and_exported(live, page_for, tmp_path):
+    from labeltool.export import ExportFilters, ExportOptions, export_dataset
+
+    _, store = live
+    page = page_for("rita")
+    choose_video(page, C)
+    jump(page, 8)
+    page.keyboard.press("d")
+    wait_status(page, r"frame difficult · saved")
+    assert page.locator("#lt-frame-difficult").is_visible()
+    page.keyboard.press("o")
+    wait_status(page, r"left occluded · saved")
+    assert "occluded" in page.inner_text("#lt-chips, #lt-header")
+    page.keyboard.press("Shift+A")
+    wait_status(page, r"frame accepted · saved")
+    page.wait_for_function("() => { const c = document.querySelector('#lt-timeline-data .lt-tl-data');"
+                           " return c && c.dataset.cells.substr(32, 2) === 'Dd'; }")  # occluded left, done
+    left = label_at(store, C, 8, "left")
+    assert left.occluded and left.visible is False and left.flags["difficult"] and left.status is LabelStatus.ACCEPTED
+    result = export_dataset(store, tmp_path / "coco", fmt="coco", options=ExportOptions(progress=False),
+                            filters=ExportFilters(videos=(C,), split_all="train"))
+    assert result.manifest["difficult_frames"] == [f"train/{C}_000008"]
+    coco = json.loads((result.out / "annotations" / "instances_train.json").read_text())
+    (ann,) = [a for a in coco["annotations"] if a["tool"] == "left"]
+    assert ann["occluded"] is True and ann["keypoints"][2] == (1 if left.tip_xy else 0)

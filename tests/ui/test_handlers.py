@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from labeltool.record import LabelStatus
+from labeltool.store.videos import frame_rgb
 from labeltool.ui.handlers import UiHandlers
 from labeltool.ui.state import EditorState, PageState
 from tests.curate.builders import stored_label
-from tests.ui.requests import read_png as _read_png, request_for
+from tests.ui.requests import read_png as _read_png, request_for, stroke_json
 
 B, D = "Suturing_B001", "Suturing_D001"
 
@@ -96,45 +99,74 @@ def test_clear_points_redraws_only_when_there_are_points(ui_store, handlers, vid
     assert idle.overview is None and idle.view is None and idle.header is None and idle.points is None
 
 
-def test_paint_events_are_saved_to_the_frame_they_were_painted_on(ui_store, handlers, videos):
+def test_paint_strokes_are_saved_to_the_frame_they_were_painted_on(ui_store, handlers, videos):
     req = _req(ui_store, "rita")
     vid = videos[B]
     paint4 = handlers.on_tab(handlers._open(req, vid, 4, "left", None).view, "left", EditorState(), True, req)
-    bg4, layer4 = _read_png(paint4.editor["background"]), _read_png(paint4.editor["layers"][0])
-    assert layer4.shape == (480, 640, 4) and (layer4[..., 3] > 0).sum() == _stored(ui_store, vid, 4, "left").area
-    # the resident paints a stroke, but the event only arrives after she moved to frame 5
-    layer4[300:310, 100:200] = (38, 139, 255, 255)
-    est = paint4.editor_state
-    moved = handlers.on_step(paint4.view, "left", est, +1, req)
-    assert moved.view.frame_index == 5
-    late = handlers.on_paint({"background": bg4, "layers": [layer4], "composite": None}, moved.view, "left",
-                             moved.editor_state, req)
+    assert 'data-frame="4"' in paint4.editor and "mask.png" in paint4.editor
+    mask = _stored(ui_store, vid, 4, "left").mask.copy()
+    mask[300:310, 100:200] = True
+    # the resident paints a stroke, but its answer only comes after she moved to frame 5
+    moved = handlers.on_step(paint4.view, "left", paint4.editor_state, +1, req)
+    assert moved.view.frame_index == 5 and 'data-frame="5"' in moved.editor  # the painter follows the page
+    late = handlers.on_paint(stroke_json(paint4.view, "left", mask, seq=7), moved.view, "left", moved.editor_state, req)
     assert "saved your stroke on frame 4" in late.status
-    assert _stored(ui_store, vid, 4, "left").mask[300:310, 100:200].all()
+    v4 = _stored(ui_store, vid, 4, "left").version
+    assert f'data-seq="7" data-frame-id="{paint4.view.frame_id}" data-tool="left" data-version="{v4}" ' \
+           'data-saved="1"' in late.paint_ack
+    assert np.array_equal(_stored(ui_store, vid, 4, "left").mask, mask)
     assert not _stored(ui_store, vid, 5, "left").mask[300:310, 100:200].any()
-    # a repeated event (the editor re-sends its layers) writes nothing
-    version = _stored(ui_store, vid, 4, "left").version
-    again = handlers.on_paint({"background": bg4, "layers": [layer4], "composite": None}, moved.view, "left",
-                              late.editor_state, req)
-    assert again.status is None and _stored(ui_store, vid, 4, "left").version == version
+    # the same mask again (Save pressed, a repeated event) writes nothing but is still answered
+    again = handlers.on_paint(stroke_json(paint4.view, "left", mask, version=v4, seq=8), moved.view, "left",
+                              moved.editor_state, req)
+    assert 'data-seq="8"' in again.paint_ack and _stored(ui_store, vid, 4, "left").version == v4
+    # a stroke on the frame on screen redraws the Review image but leaves the painter alone
+    here = _stored(ui_store, vid, 5, "left").mask.copy()
+    here[400:410, 300:340] = True
+    on_page = handlers.on_paint(stroke_json(moved.view, "left", here, seq=9), moved.view, "left", moved.editor_state, req)
+    assert "left mask · saved" in on_page.status and on_page.overview and on_page.editor is None
 
 
-def test_paint_events_that_cannot_be_matched_or_have_the_wrong_size_are_refused(ui_store, handlers, videos):
+def test_paint_strokes_that_are_stale_damaged_or_of_the_wrong_size_change_nothing(ui_store, handlers, videos):
     req = _req(ui_store, "rita")
     vid = videos[B]
     screen = handlers.on_tab(handlers._open(req, vid, 6, "left", None).view, "left", EditorState(), True, req)
-    bg = _read_png(screen.editor["background"])
     before = _stored(ui_store, vid, 6, "left")
-    other_bg = bg.copy()
-    other_bg[0, 0] ^= 1
-    out = handlers.on_paint({"background": other_bg, "layers": [np.zeros((480, 640, 4), np.uint8)], "composite": None},
-                            screen.view, "left", screen.editor_state, req)
-    assert "could not be matched" in out.status
-    out = handlers.on_paint({"background": bg, "layers": [np.zeros((240, 320, 4), np.uint8)], "composite": None},
-                            screen.view, "left", screen.editor_state, req)
-    assert "320x240 but the frame is 640x480" in out.status
+    stale = handlers.on_paint(stroke_json(screen.view, "left", before.mask, version=before.version - 1), screen.view,
+                              "left", screen.editor_state, req)
+    assert "Stroke not saved" in stale.status and 'data-saved="0"' in stale.paint_ack and 'data-error="conflict"' in \
+        stale.paint_ack
+    assert f'data-version="{before.version}"' in stale.editor  # the painter is given the stored label again
+    small = np.zeros((240, 320), bool)
+    assert "320x240 but the frame is 640x480" in handlers.on_paint(
+        stroke_json(screen.view, "left", small), screen.view, "left", screen.editor_state, req).status
+    for junk in ("", "not json", json.dumps({"tool": "left"})):
+        assert "paint again" in handlers.on_paint(junk, screen.view, "left", screen.editor_state, req).status
+    forged = json.loads(stroke_json(screen.view, "left", before.mask))
+    forged["video_id"] = videos[D]  # a video that is not rita's
+    out = handlers.on_paint(json.dumps(forged), screen.view, "left", screen.editor_state, req)
+    assert "not assigned to you" in out.status
     after = _stored(ui_store, vid, 6, "left")
     assert after.version == before.version and after.rle == before.rle
+
+
+def test_display_options_redraw_the_frame_and_stay_for_the_next_one(ui_store, handlers, videos):
+    req = _req(ui_store, "rita")
+    state = handlers._open(req, videos[B], 2, "left", None).view
+    full = _read_png(handlers._open(req, videos[B], 2, "left", None).overview)
+    outlined = handlers.on_display(state, "left", [], EditorState(), 60, True, req)
+    assert outlined.editor_state.opacity == 0.6 and outlined.editor_state.contour is True
+    lines = _read_png(outlined.overview)
+    mask = _stored(ui_store, videos[B], 2, "left").mask
+    inner = mask & np.roll(mask, 4, 0) & np.roll(mask, -4, 0) & np.roll(mask, 4, 1) & np.roll(mask, -4, 1)
+    frame = ui_store.read(lambda s: frame_rgb(s, state.frame_id))
+    # contours only: the inside of the mask shows the frame as it is (but for the tip marker and
+    # JPEG noise); filled, it is tinted
+    outlined_diff = np.median(np.abs(lines[inner].astype(int) - frame[inner].astype(int)))
+    filled_diff = np.median(np.abs(full[inner].astype(int) - frame[inner].astype(int)))
+    assert outlined_diff < 6 and filled_diff > 4 * outlined_diff, (outlined_diff, filled_diff)
+    nxt = handlers.on_step(outlined.view, "left", outlined.editor_state, +1, req)
+    assert nxt.view.frame_index == 3  # the options live in the page's editor state, for every frame
 
 
 def test_undo_redo_and_propagate_through_handlers(ui_store, handlers, videos):

@@ -57,11 +57,11 @@ def test_tickets_are_unique_under_concurrency():
     assert not order.superseded("tab", max(out)) and order.superseded("tab", min(out))
 
 
-def test_status_only_keeps_the_message_and_nothing_that_redraws():
+def test_status_only_keeps_the_message_and_the_strokes_answer_and_nothing_that_redraws():
     page = PageState(video_id=1, frame_index=6, frame_id=7, frame_count=30, versions={"left": 1, "right": 1})
     full = Screen(overview="f.jpeg", header="<h>", status="<p>saved</p>", view=page, points=[],
-                  queue="<table>", progress="<bar>", meta="<m>", editor={"background": "x"},
-                  editor_state=EditorState(), videos=[1], user="rita", dashboard="<d>")
+                  queue="<table>", progress="<bar>", timeline="<tl>", meta="<m>", editor="<src>",
+                  editor_state=EditorState(), paint_ack="<ack>", videos=[1], user="rita", dashboard="<d>")
     slim = full.status_only()
-    assert slim.status == "<p>saved</p>"
-    assert all(getattr(slim, n) is None for n in Screen.names() if n != "status")
+    assert slim.status == "<p>saved</p>" and slim.paint_ack == "<ack>"  # the painter learns its version
+    assert all(getattr(slim, n) is None for n in Screen.names() if n not in ("status", "paint_ack"))

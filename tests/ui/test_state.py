@@ -7,14 +7,7 @@ import pytest
 
 from labeltool.curate.frames import load_view
 from labeltool.ui.screen import Paint, frame_screen, light_screen, open_screen, status_screen
-from labeltool.ui.state import (
-    MAX_EDITOR_ENTRIES,
-    EditorEntry,
-    EditorState,
-    PageState,
-    PendingEdit,
-    points_from_value,
-)
+from labeltool.ui.state import DEFAULT_OPACITY, EditorState, PageState, PendingEdit, points_from_value
 
 B = "Suturing_B001"
 PAGE = PageState(video_id=3, frame_index=4, frame_id=104, frame_count=30, versions={"left": 2, "right": 1},
@@ -22,13 +15,9 @@ PAGE = PageState(video_id=3, frame_index=4, frame_id=104, frame_count=30, versio
 PENDING = PendingEdit(video_id=3, frame_index=4, tool="left", version=2, tip_xy=(10.0, 20.0), what="Your left tip")
 
 
-def _entry(i: int) -> EditorEntry:
-    return EditorEntry(sig=f"sig{i}", video_id=3, frame_index=i, frame_id=100 + i, tool="left", version=1)
-
-
 def test_page_and_editor_state_survive_the_round_trip_through_plain_values():
     assert PageState.from_value(PAGE.to_value()) == PAGE
-    editor = EditorState(active=True, entries=(_entry(1), _entry(2)), pending=PENDING)
+    editor = EditorState(active=True, pending=PENDING, opacity=0.7, contour=True)
     assert EditorState.from_value(editor.to_value()) == editor
     assert EditorState.from_value(EditorState().to_value()) == EditorState()
     assert PageState.from_value(PAGE) is PAGE and EditorState.from_value(editor) is editor  # already typed
@@ -53,7 +42,9 @@ def test_page_state_from_hostile_values(value, expected):
     "value, expected",
     [
         (None, EditorState()),
-        ({"active": 1, "entries": [{"sig": "a"}, "junk"]}, EditorState(active=True)),  # bad entries dropped
+        ({"active": 1, "entries": [{"sig": "a"}, "junk"]}, EditorState(active=True)),  # keys of old builds ignored
+        ({"opacity": "x", "contour": 0}, EditorState()),                               # unreadable opacity: default
+        ({"opacity": 7, "contour": "yes"}, EditorState(opacity=1.0, contour=True)),    # clipped to [0, 1]
         ({"pending": {"kind": "tip", "tool": "left"}}, EditorState()),                 # a pending tip needs a place
         ({"pending": PENDING.to_value()}, EditorState(pending=PENDING)),
     ],
@@ -62,17 +53,12 @@ def test_editor_state_from_hostile_values(value, expected):
     assert EditorState.from_value(value) == expected
 
 
-def test_the_editor_remembers_its_newest_backgrounds_and_saved_versions():
-    editor = EditorState()
-    for i in range(MAX_EDITOR_ENTRIES + 3):
-        editor = editor.remember(_entry(i))
-    assert len(editor.entries) == MAX_EDITOR_ENTRIES and editor.entries[0].sig == f"sig{MAX_EDITOR_ENTRIES + 2}"
-    assert editor.entry_for("sig0") is None  # the oldest were forgotten
-    again = editor.remember(_entry(5))  # the same background again: moved to the front, not duplicated
-    assert again.entries[0].sig == "sig5" and [e.sig for e in again.entries].count("sig5") == 1
-    saved = again.with_saved("sig5", 7)
-    assert saved.entry_for("sig5").version == 7 and saved.entry_for("sig6").version == 1
-    assert saved.with_pending(PENDING).pending.target == ("tip", 3, 4, "left")
+def test_display_options_and_the_pending_edit_are_kept_on_the_editor_state():
+    editor = EditorState().with_display(0.1, True)
+    assert (editor.opacity, editor.contour) == (0.1, True) and EditorState().opacity == DEFAULT_OPACITY
+    assert editor.with_display(float("nan"), False).opacity == 0.1  # NaN: unchanged
+    assert editor.with_pending(PENDING).pending.target == ("tip", 3, 4, "left")
+    assert editor.with_active(True).with_pending(PENDING).with_pending(None) == editor.with_active(True)
 
 
 def test_points_from_value_keeps_only_well_formed_clicks():
@@ -89,10 +75,11 @@ def test_each_builder_changes_only_its_parts_of_the_page(ui_store, users, videos
     follow_closed = frame_screen(view, "left", closed)
     assert follow_closed.overview and follow_closed.points == [] and follow_closed.editor is None
     follow_open = frame_screen(view, "left", opened)
-    assert follow_open.editor and follow_open.editor_state.entries[0].frame_index == 4
+    assert f'data-frame="4" data-frame-id="{view.frame_id}" data-tool="left"' in follow_open.editor
     assert frame_screen(view, "left", opened, paint=Paint.KEEP).editor is None  # a stroke stays in the editor
     redraw = frame_screen(view, "left", closed, paint=Paint.REDRAW)
-    assert redraw.editor and redraw.editor_state.entries[0].version == view.labels["left"].version
+    assert f'data-version="{view.labels["left"].version}"' in redraw.editor
+    assert "/gradio_api/file=" in redraw.editor and 'data-w="640"' in redraw.editor
     full = open_screen(view, "left", closed, [])
-    assert full.queue and full.progress and full.meta and full.overview
+    assert full.queue and full.progress and full.meta and full.overview and "lt-tl-data" in full.timeline
     assert full.as_tuple(["view"])[0] == PageState.of(view).to_value()  # plain values for Gradio
