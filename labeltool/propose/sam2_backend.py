@@ -216,8 +216,9 @@ class Sam2VideoTracker:
     def _step(self, inputs: Any) -> dict[int, tuple[np.ndarray, float]]:
         import torch
 
-        with torch.inference_mode():
-            out = self.model(inference_session=self._session, frame=inputs.pixel_values[0].to(self.dtype))
+        with torch.inference_mode():  # the frame index is given: the session forgets old frames (_forget_old)
+            out = self.model(inference_session=self._session, frame=inputs.pixel_values[0].to(self.dtype),
+                             frame_idx=self._frame_idx)
         self._forget_old(int(out.frame_idx))
         masks = self.processor.post_process_masks([out.pred_masks.float()], original_sizes=inputs.original_sizes)[0]
         masks = masks.reshape(len(out.object_ids), *masks.shape[-2:]).cpu().numpy().astype(bool)
@@ -248,17 +249,32 @@ class Sam2VideoTracker:
                 inference_session=self._session, frame_idx=0, obj_ids=ids,
                 input_boxes=[[[float(v) for v in boxes[i]] for i in ids]], original_size=size,
             )
-        for oid, mask in sorted((masks or {}).items()):
+        if masks:  # one call for every object: the session keeps the objects of the latest call as "new inputs"
+            ids = sorted(masks)
             self.processor.add_inputs_to_inference_session(
-                inference_session=self._session, frame_idx=0, obj_ids=oid, input_masks=mask.astype(bool),
-                original_size=size,
+                inference_session=self._session, frame_idx=0, obj_ids=ids,
+                input_masks=[np.asarray(masks[i], bool) for i in ids], original_size=size,
             )
         self._obj_ids = sorted(set(boxes or {}) | set(masks or {}))
         return self._step(inputs)
 
-    def track(self, rgb: np.ndarray) -> dict[int, tuple[np.ndarray, float]]:
-        """Segment the next frame from memory; ``{obj_id: (mask, presence score)}``."""
+    def track(self, rgb: np.ndarray, *, masks: dict[int, np.ndarray] | None = None) -> dict[int, tuple[np.ndarray, float]]:
+        """Segment the next frame from memory; ``{obj_id: (mask, presence score)}``.
+
+        ``masks`` (object id → mask) re-prompts those objects on this frame with a mask, e.g. a
+        person's correction: SAM 2 treats it as a conditioning frame and carries it forward.
+        """
         if self._session is None:
             raise ProposerError("call .start(frame, boxes=...) before .track(frame)")
+        unknown = sorted(set(masks or {}) - set(self._obj_ids))
+        if unknown:
+            raise ValueError(f"objects {unknown} were not seeded by start(); seed every object on the first frame")
         self._frame_idx += 1
-        return self._step(self._encode(rgb))
+        inputs = self._encode(rgb)
+        if masks:
+            ids = sorted(masks)
+            self.processor.add_inputs_to_inference_session(
+                inference_session=self._session, frame_idx=self._frame_idx, obj_ids=ids,
+                input_masks=[np.asarray(masks[i], bool) for i in ids], original_size=inputs.original_sizes[0],
+            )
+        return self._step(inputs)

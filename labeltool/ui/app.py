@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from labeltool.record import TOOLS
+from labeltool.refine.propagate import MIN_CONFIDENCE
 from labeltool.store import Store
 from labeltool.ui import views
 from labeltool.ui.handlers import POINT_MODES, UiConfig, UiHandlers
@@ -151,7 +152,11 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                         with gr.Row():
                             prop_n = gr.Number(value=5, precision=0, minimum=1, maximum=60, label="next N frames",
                                                elem_id="lt-prop-n", min_width=90)
+                            prop_min = gr.Number(value=MIN_CONFIDENCE, minimum=0, maximum=1, step=0.05,
+                                                 label="stop below confidence", elem_id="lt-prop-min", min_width=90)
+                        with gr.Row():
                             prop_btn = gr.Button("Propagate", elem_id="lt-propagate", size="sm")
+                            cancel_btn = gr.Button("Cancel", elem_id="lt-propagate-cancel", size="sm")
                         html('<div class="lt-group">View</div>')
                         opacity = gr.Slider(0, 100, value=round(DEFAULT_OPACITY * 100), step=1, label="Mask opacity %",
                                             elem_id="lt-opacity")
@@ -235,7 +240,9 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                         (undo_btn, h.on_undo), (redo_btn, h.on_redo), (occluded_btn, h.on_occluded)):
             wire(btn.click, fn, base, OUT_FRAME, then_queue=True)
         wire(difficult_btn.click, h.on_difficult, base, OUT_LIGHT, then_queue=True)
-        wire(prop_btn.click, h.on_propagate, [*base, prop_n], OUT_FRAME, show_progress="minimal", then_queue=True)
+        wire(prop_btn.click, h.on_propagate, [*base, prop_n, prop_min], OUT_FRAME, show_progress="minimal",
+             then_queue=True)
+        wire(cancel_btn.click, h.on_cancel_propagation, [], ("status",), name="cancel_propagation")
         wire(paint_send.click, h.on_paint, [paint_data, view_st, tool, editor_st], OUT_PAINT, then_queue=True)
         # Edits save as they are made; Save sends again what a full disk or read-only database refused.
         wire(save_btn.click, h.on_save, [paint_data, view_st, tool, editor_st], OUT_FRAME, then_queue=True)

@@ -9,8 +9,10 @@ nothing but the status line, a full disk or a read-only database keeps the edit 
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from typing import Any
 
@@ -31,6 +33,34 @@ from labeltool.ui.state import EditorState, PageState, PendingEdit, Points
 
 POINT_MODES = {"Set tip": None, "Add + point": 1, "Add − point": 0}
 Action = Callable[[SessionUser, PageState], EditResult]  # one saving action on the page's frame
+
+
+class Cancels:
+    """The running propagation of each page (by Gradio's session hash), so **Cancel** can stop it."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._running: dict[str, threading.Event] = {}
+
+    @contextmanager
+    def watch(self, page_id: str) -> Iterator[threading.Event]:
+        event = threading.Event()
+        with self._lock:
+            self._running[page_id] = event
+        try:
+            yield event
+        finally:
+            with self._lock:
+                if self._running.get(page_id) is event:
+                    del self._running[page_id]
+
+    def cancel(self, page_id: str) -> bool:
+        with self._lock:
+            event = self._running.get(page_id)
+        if event is None:
+            return False
+        event.set()
+        return True
 
 
 def need_page(page: PageState | None) -> PageState:
@@ -59,6 +89,8 @@ class EditHandlers(ABC):
 
     @abstractmethod
     def segmenter(self) -> Any: ...
+
+    cancels: Cancels
 
     # -- edits ------------------------------------------------------------------------------
     def edit(self, request: Any, page: PageState | None, tool: str, editor: EditorState | None, fn: Action,
@@ -213,16 +245,33 @@ class EditHandlers(ABC):
             self.store, u, p.video_id, p.frame_index, p.versions))
 
     def on_propagate(self, page: PageState | None, tool: str, editor: EditorState | None, n_frames: Any,
-                     request: Any) -> Screen:
-        from labeltool.curate.propagation import propagate
+                     min_confidence: Any, request: Any) -> Screen:
+        """Propagate the tool to the next N frames, stopping below ``min_confidence``; **Cancel**
+        (another event of this page) stops it."""
+        from labeltool.curate.propagation import MIN_CONFIDENCE, propagate
+
+        page_id = getattr(request, "session_hash", None) or "-"
+        try:
+            threshold = MIN_CONFIDENCE if min_confidence in (None, "") else float(min_confidence)
+        except (TypeError, ValueError):
+            return status_screen(f"{min_confidence!r} is not a confidence; give a number from 0 to 1", "error")
 
         def _run(u: SessionUser, p: PageState) -> EditResult:
             seg = self.segmenter()
-            res = propagate(self.store, u, p.video_id, p.frame_index, tool, int(n_frames or 0),
-                            segmenter=getattr(seg, "segmenter", None))
+            with self.cancels.watch(page_id) as cancelled:
+                res = propagate(self.store, u, p.video_id, p.frame_index, tool, int(n_frames or 0),
+                                segmenter=getattr(seg, "segmenter", None), min_confidence=threshold,
+                                should_stop=cancelled.is_set)
             return EditResult(records={}, changed=True, message=res.message)
 
         return self.edit(request, page, tool, editor, fn=_run, paint=Paint.KEEP)
+
+    def on_cancel_propagation(self, request: Any) -> Screen:
+        """Stop this page's running propagation after the frame it is on (what is done is kept)."""
+        self.user(request)
+        if self.cancels.cancel(getattr(request, "session_hash", None) or "-"):
+            return status_screen("cancelling the propagation: it stops after the frame it is on", "info")
+        return status_screen("no propagation is running on this page", "info")
 
     def on_paint(self, value: Any, page: PageState | None, tool: str, editor: EditorState | None,
                  request: Any) -> Screen:

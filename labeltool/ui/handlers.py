@@ -22,7 +22,7 @@ from labeltool.curate.users import SessionUser, lane_for
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
 from labeltool.ui.auth import require_user
-from labeltool.ui.edits import POINT_MODES, EditHandlers, need_page
+from labeltool.ui.edits import POINT_MODES, Cancels, EditHandlers, need_page
 from labeltool.ui.screen import (
     EventOrder,
     Paint,
@@ -56,6 +56,7 @@ class UiHandlers(EditHandlers):
         self.frames = FrameCache(store)
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
         self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
+        self.cancels = Cancels()   # running propagations, by page
 
     # -- helpers --------------------------------------------------------------------------
     def user(self, request: Any) -> SessionUser:

@@ -61,3 +61,32 @@ def test_propagate_refuses_bad_requests(ui_store, users, videos):
     with pytest.raises(ActionError, match="no mask on frame 3"):
         propagate(ui_store, eve, vid, 3, "left", 3)
     assert np.all([_stored(ui_store, vid, i, "left").source == "test-fixture" for i in (4, 5, 6)])
+
+
+def test_each_propagated_frame_has_a_confidence_and_a_high_threshold_stops_early(ui_store, users, videos):
+    from labeltool.curate.queue import frame_items
+    from labeltool.curate.users import lane_for
+    from labeltool.refine.propagate import LOW_CONFIDENCE
+
+    eve, vid = users["eve"], videos[B]
+    res = propagate(ui_store, eve, vid, 20, "left", 4, min_confidence=None)
+    assert sorted(res.confidences) == [21, 22, 23, 24] and res.stop is None
+    assert all(0.0 <= c <= 1.0 for c in res.confidences.values())
+    conf = [res.confidences[i] for i in (21, 22, 23, 24)]
+    assert conf == sorted(conf, reverse=True)  # a frame is no surer than its weakest step since the seed
+    for i in (21, 24):
+        assert _stored(ui_store, vid, i, "left").flags["propagation_confidence"] == pytest.approx(res.confidences[i])
+    assert "lowest confidence" in res.message
+
+    threshold = (conf[0] + conf[-1]) / 2 if conf[0] > conf[-1] else conf[0] + 1e-3
+    before = _stored(ui_store, vid, 4, "left").rle
+    stopped = propagate(ui_store, eve, vid, 3, "left", 4, min_confidence=min(1.0, threshold))
+    assert stopped.stop == LOW_CONFIDENCE and stopped.stopped_at is not None
+    assert all(i < stopped.stopped_at for i in stopped.outcomes)  # nothing kept from the stop on
+    assert f"stopped at frame {stopped.stopped_at}: confidence" in stopped.message
+    if stopped.stopped_at == 4:
+        assert _stored(ui_store, vid, 4, "left").rle == before
+
+    items = ui_store.read(lambda session: {it.index: it for it in frame_items(session, vid, lane_for(session, eve, vid))})
+    assert items[24].propagated and items[21].propagated  # marked on the timeline
+    # how a low confidence raises a frame in the queue: tests/sample/test_strata.py (one formula)

@@ -32,3 +32,14 @@ def frames(ingested_db, synth_dir):
     masks = np.stack([[gt.mask(src, t) for t in (0, 1)] for _, src in rows])  # (N, 2, H, W)
     tips = np.stack([gt.tip_xy[src] for _, src in rows])  # (N, 2, 2)
     return rgbs, masks, tips
+
+
+@pytest.fixture(scope="session")
+def tiny_sam2_video(tmp_path_factory):
+    """A tiny randomly initialised SAM 2 video checkpoint (labeltool.propose.tiny), loaded as users load one."""
+    from labeltool.propose.sam2_backend import Sam2Segmenter
+    from labeltool.propose.tiny import save_sam2
+
+    out = tmp_path_factory.mktemp("tiny-sam2-video")
+    save_sam2(out, size="tiny")
+    return Sam2Segmenter.from_pretrained(str(out), "cpu")

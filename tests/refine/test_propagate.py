@@ -80,3 +80,54 @@ def test_a_kept_absent_label_stops_the_run_and_leaving_the_view_is_reported():
     at = left_view_at(leaving, 8)
     assert at is not None and len(leaving) == at - 1 and 1 < at < 8  # the mask slid off the right edge
     assert all(int(p.mask.sum()) >= 16 for p in leaving)
+
+
+def test_a_known_motion_is_confident_and_a_scene_cut_stops_the_run_before_it():
+    from labeltool.refine.propagate import LOW_CONFIDENCE, MIN_CONFIDENCE, track_flow
+
+    frames = _shifted_frames(7)
+    cut = np.random.default_rng(9).integers(0, 256, frames[0].shape, dtype=np.uint8)  # another scene
+    frames[4] = cut
+    track = track_flow(frames, _square(40), (48.0, 48.0))
+    assert [round(_x0(p.mask)) for p in track.steps] == [43, 46, 49]  # frames 1-3 reached...
+    assert all(p.confidence > 0.95 for p in track.steps), [p.confidence for p in track.steps]
+    assert track.stop == LOW_CONFIDENCE and track.stop_index == 4  # ...and the cut is not kept
+    assert track.stop_confidence < MIN_CONFIDENCE
+    drifting = track_flow(frames, _square(40), None, min_confidence=None)  # without the stop it drifts on
+    assert len(drifting.steps) == 6 and drifting.steps[3].confidence < MIN_CONFIDENCE
+    assert all(p.confidence <= drifting.steps[3].confidence for p in drifting.steps[3:])  # the weakest step
+
+
+def test_a_run_is_cancelled_between_frames_and_a_person_resets_the_confidence():
+    from labeltool.refine.propagate import CANCELLED, track_flow
+
+    frames = _shifted_frames(6)
+    asked = iter([False, False, True])
+    track = track_flow(frames, _square(40), None, should_stop=lambda: next(asked))
+    assert len(track.steps) == 2 and track.stop == CANCELLED and track.stop_index == 3
+    kept = track_flow(frames, _square(40), None, keep={2: (_square(70), None)})
+    assert kept.steps[1].kept and kept.steps[1].confidence is None and kept.steps[2].confidence > 0.95
+
+
+def test_sam2_is_prompted_with_both_masks_as_separate_objects_and_re_prompted_by_a_person(tiny_sam2_video):
+    """The mask-prompt path with a tiny random SAM 2 (its masks mean nothing; its API does): each tool
+    is its own object id, a person's mask re-prompts its object, and when the random weights make the
+    two objects one blob the run stops instead of carrying a swapped identity on."""
+    from labeltool.refine.propagate import MERGED, TOOL_OBJECT_IDS, track_sam2
+
+    tracker = tiny_sam2_video.tracker()
+    frames = _shifted_frames(4)
+    left, right = _square(20, y0=20, size=20), _square(80, y0=50, size=24)
+    first = tracker.start(frames[0], masks={1: left, 2: right})
+    assert set(first) == {1, 2}
+    assert mask_iou(first[1][0], left) > 0.8 and mask_iou(first[2][0], right) > 0.8  # mask prompts, kept apart
+    person = _square(60, y0=10, size=20)
+    again = tracker.track(frames[1], masks={TOOL_OBJECT_IDS["right"]: person})  # a person's correction
+    assert set(again) == {1, 2} and mask_iou(again[2][0], person) > 0.8
+    with pytest.raises(ValueError, match="not seeded"):
+        tracker.track(frames[2], masks={7: person})
+    track = track_sam2(tracker, frames, {"left": left, "right": right}, "left", (25.0, 25.0),
+                       keep={1: {"left": (left, (25.0, 25.0)), "right": (right, None)}})
+    assert track.steps[0].kept and track.steps[0].tip_xy == (25.0, 25.0)
+    # random weights: after the re-prompt both objects come out as the same blob
+    assert track.stop == MERGED and track.stop_index == 2, (track.stop, track.stop_index)

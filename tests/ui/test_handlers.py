@@ -180,7 +180,7 @@ def test_undo_redo_and_propagate_through_handlers(ui_store, handlers, videos):
     assert "undo: left accept" in und.status
     red = handlers.on_redo(und.view, "left", None, req)
     assert "redo: left accept" in red.status
-    prop = handlers.on_propagate(red.view, "left", None, 3, req)
+    prop = handlers.on_propagate(red.view, "left", None, 3, None, req)
     assert "propagated to 3 frames (dis-optical-flow" in prop.status
     assert _stored(ui_store, vid, 16, "left").flags["propagated_from"] == 15
 
