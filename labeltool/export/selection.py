@@ -34,6 +34,11 @@ SINGLE_CLASS_NAME = "tool"
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
+def frame_stem(video_name: str, frame_index: int) -> str:
+    """The file stem of a frame in every export: ``<video, unsafe characters as _>_<index:06d>``."""
+    return f"{_SAFE.sub('_', video_name)}_{frame_index:06d}"
+
+
 class ExportError(StoreError):
     """An export that cannot be made as asked; the message names the fix.
 
@@ -101,7 +106,7 @@ class ExportItem:
 
     @property
     def stem(self) -> str:
-        return f"{_SAFE.sub('_', self.video_name)}_{self.frame_index:06d}"
+        return frame_stem(self.video_name, self.frame_index)
 
     def instances(self) -> list[LabelRecord]:
         """Labels that become instances: included status and a non-empty mask, in tool order."""

@@ -138,6 +138,9 @@ class Proposer(ABC):
         """JSON-safe options that determine the output (part of the run identity)."""
         return {"version": self.version, **{k: v for k, v in sorted(self.options.items()) if _jsonable(v)}}
 
+    def check_videos(self, videos: list[VideoInfo]) -> None:
+        """Refuse videos this proposer cannot work on (raise before a run opens); default: any."""
+
     # -- per video ------------------------------------------------------------------------
     def start_video(self, video: VideoInfo, previous: FrameLabels | None = None) -> None:
         """Reset temporal state; ``previous`` = labels of the frame before the first one fed."""

@@ -12,6 +12,7 @@ PROPOSERS: dict[str, str] = {
     "classical": "labeltool.propose.classical:ClassicalProposer",
     "florence-sam2": "labeltool.propose.florence_sam2:FlorenceSam2Proposer",
     "yolo": "labeltool.propose.yolo:YoloProposer",
+    "learned": "labeltool.propose.learned:LearnedProposer",
 }
 DEFAULT_PROPOSER = "classical"
 

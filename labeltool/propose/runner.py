@@ -192,6 +192,8 @@ def run_proposer(
         chosen = [get_video(session, v) for v in videos] if videos else list_videos(session)
         return [(v, frames_to_do(session, run_id, v.id), v.frame_count) for v in chosen]
 
+    chosen = store.read(lambda s: [get_video(s, v) for v in videos] if videos else list_videos(s))
+    proposer.check_videos([_info(v) for v in chosen])  # before anything is written
     run_id, resumed = open_run(store, proposer, new_run=new_run)
     plan = store.read(_plan)
     summary = RunSummary(run_id=run_id, proposer=proposer.name, resumed=resumed, videos=[v.name for v, _, _ in plan])
@@ -212,8 +214,7 @@ def run_proposer(
             held = claim
             video = videos_by_id[claim.video_id]
             todo = store.read(lambda s: frames_to_do(s, run_id, video.id))
-            info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
-                             fps=video.stored_fps, frame_count=video.frame_count)
+            info = _info(video)
             for block in _contiguous(todo):
                 if max_frames is not None and summary.frames_done >= max_frames:
                     break
@@ -243,6 +244,11 @@ def run_proposer(
                 status=status, finished_at=utcnow() if status == "finished" else None)
         ))
     return summary
+
+
+def _info(video: Video) -> VideoInfo:
+    return VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
+                     fps=video.stored_fps, frame_count=video.frame_count)
 
 
 def frames_to_do_any(store: Store, run_id: int, video_id: int) -> bool:

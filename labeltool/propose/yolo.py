@@ -49,30 +49,51 @@ class YoloProposer(Proposer):
     name = "yolo"
     version = 1
 
-    def __init__(self, *, weights: str | None = None, device: str = "auto", conf: float = 0.25, iou: float = 0.5,
-                 imgsz: int = 640, batch_size: int = 8, tip_rule: str = DEFAULT_TIP_RULE, model: Any = None) -> None:
-        if weights is None:
-            raise ValueError("the yolo proposer needs --weights PATH to a YOLO-seg .pt trained on a labeltool export")
+    def __init__(self, *, weights: str | None = None, model: int | str | None = None, store: Any = None,
+                 device: str = "auto", conf: float = 0.25, iou: float = 0.5, imgsz: int | None = None,
+                 batch_size: int = 8, tip_rule: str = DEFAULT_TIP_RULE) -> None:
+        if weights is None and model is None:
+            raise ValueError("the yolo proposer needs --model ID_OR_NAME of a model registered by `labeltool train "
+                             "--kind yolo`, or --weights PATH to a YOLO-seg .pt trained on a labeltool export")
+        if weights is not None and model is not None:
+            raise ValueError("pass either --model (a registered model) or --weights (a .pt file), not both")
         if tip_rule not in TIP_RULES:
             raise ValueError(f"unknown tip rule {tip_rule!r}; choose one of {', '.join(TIP_RULES)}")
         if not 0.0 <= conf <= 1.0:
             raise ValueError(f"conf must lie in [0, 1], got {conf}")
-        super().__init__(weights=str(Path(weights).expanduser().resolve()), device=device, conf=conf, iou=iou,
-                         imgsz=imgsz, batch_size=batch_size, tip_rule=tip_rule)
-        self.model = model
+        where = {"model": str(model)} if model is not None else {"weights": str(Path(weights).expanduser().resolve())}
+        super().__init__(**where, device=device, conf=conf, iou=iou, imgsz=imgsz, batch_size=batch_size,
+                         tip_rule=tip_rule)
+        self.store = store
+        self.model = None
+        self.registered = None  # ModelInfo of a registered model
         self._revision: str | None = None
 
     @classmethod
     def build(cls, **options: Any) -> "YoloProposer":
         self = cls(**options)
-        path = Path(self.options["weights"])
-        if not path.is_file():
-            raise ProposerError(f"YOLO weights {path} not found; pass --weights PATH to a trained YOLO-seg .pt")
+        if "model" in self.options:
+            from labeltool.propose.registered import load_registered, weights_file
+
+            self.registered, blob = load_registered(self.store, self.options["model"], "yolo")
+            path = weights_file(self.registered, blob)
+            if self.options["imgsz"] is None:
+                self.options["imgsz"] = int(self.registered.params.get("imgsz", 640))
+        else:
+            path = Path(self.options["weights"])
+            if not path.is_file():
+                raise ProposerError(f"YOLO weights {path} not found; pass --weights PATH to a trained YOLO-seg .pt")
+        if self.options["imgsz"] is None:
+            self.options["imgsz"] = 640
         try:
             from ultralytics import YOLO
         except ImportError:
             raise ProposerError("the yolo proposer needs ultralytics: pip install 'labeltool[yolo]'") from None
-        self.model = YOLO(str(path), task="segment")
+        try:
+            self.model = YOLO(str(path), task="segment")
+        except Exception as exc:  # noqa: BLE001 - ultralytics/torch raise many kinds for a bad file
+            raise ProposerError(f"cannot load YOLO weights {path} ({str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__}); "
+                                "the file is corrupt or not a YOLO model: train it again (labeltool train --kind yolo)") from None
         if getattr(self.model, "task", "segment") != "segment":
             raise ProposerError(f"{path} is a {self.model.task} model; the yolo proposer needs a segmentation (-seg) model")
         self._device = resolve_device(self.options["device"])
@@ -82,14 +103,28 @@ class YoloProposer(Proposer):
 
     @property
     def model_ids(self) -> dict[str, Any]:
+        if self.registered is not None:
+            from labeltool.propose.registered import model_entry
+
+            return {"yolo": model_entry(self.registered)}
         return {"yolo": {"id": self.options["weights"], "revision": self._revision}}
+
+    def check_videos(self, videos: list) -> None:
+        if self.registered is not None:
+            from labeltool.propose.registered import check_frame_size
+
+            check_frame_size(self.registered, videos)
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"version": self.version, **{k: v for k, v in sorted(self.options.items())
-                                            if k not in ("device", "batch_size", "weights")}}
+        out = {"version": self.version, **{k: v for k, v in sorted(self.options.items())
+                                           if k not in ("device", "batch_size", "weights", "model")}}
+        if self.registered is not None:
+            out["model_id"] = self.registered.id
+        return out
 
-    def _predict(self, frames: list[np.ndarray]) -> list[dict[str, ToolResult]]:
+    def predict_frames(self, frames: list[np.ndarray]) -> list[dict[str, ToolResult]]:
+        """Raw per-tool results of a list of RGB frames (no temporal flags)."""
         import cv2
 
         o = self.options
@@ -112,22 +147,25 @@ class YoloProposer(Proposer):
                     if m.shape != (h, w):
                         m = cv2.resize(m.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
                     if m.any():
+                        flags = {"yolo_class": int(cls[i])}
+                        if self.registered is not None:
+                            flags["model_id"] = self.registered.id
                         tools[tool] = ToolResult(mask=m, tip_xy=mask_to_tip_xy(m, tool, o["tip_rule"]),
-                                                 score=float(confs[i]), flags={"yolo_class": int(cls[i])})
+                                                 score=float(confs[i]), flags=flags)
             out.append(tools)
         return out
 
     def _ready(self) -> None:
         if self.model is None:
-            raise ProposerError("the yolo proposer was not built; use YoloProposer.build(weights=...)")
+            raise ProposerError("the yolo proposer was not built; use YoloProposer.build(weights=... or model=...)")
 
     def propose_tools(self, index: int, rgb: np.ndarray) -> dict[str, ToolResult]:
         self._ready()
-        return self._predict([rgb])[0]
+        return self.predict_frames([rgb])[0]
 
     def propose(self, frames: Frames) -> Iterator[tuple[int, FrameLabels]]:
         """Frames in order, predicted ``batch_size`` at a time."""
         self._ready()
         for batch in batched(frames, self.options["batch_size"]):
-            for (index, rgb), tools in zip(batch, self._predict([f for _, f in batch])):
+            for (index, rgb), tools in zip(batch, self.predict_frames([f for _, f in batch])):
                 yield index, self.finish_frame(tools, rgb.shape[:2])

@@ -302,3 +302,29 @@ class DepthCache(Base):
     width: Mapped[int] = mapped_column(Integer)
     depth_f16: Mapped[bytes] = mapped_column(LargeBinary)  # float16, row-major (H, W)
     created_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
+
+
+class Model(Base):
+    """A proposer model trained from the curated labels (``labeltool train``), weights included.
+
+    The weights are a blob, like ``frame_images``: proposer workers on other machines need
+    no shared disk. The row is written in one transaction after the weights are complete,
+    so a killed training leaves nothing behind.
+    """
+
+    __tablename__ = "models"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(128), unique=True)
+    kind: Mapped[str] = mapped_column(String(16), index=True)  # learned|yolo
+    weights: Mapped[bytes] = mapped_column(LargeBinary)
+    weights_sha256: Mapped[str] = mapped_column(String(64))
+    weights_bytes: Mapped[int] = mapped_column(Integer)
+    frame_width: Mapped[int] = mapped_column(Integer)  # the stored frame size it was trained on
+    frame_height: Mapped[int] = mapped_column(Integer)
+    created_by: Mapped[str | None] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
+    code_version: Mapped[str] = mapped_column(String(64))
+    train_labels: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)  # count, videos, frames, labels hash
+    params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    train_seconds: Mapped[float] = mapped_column(Float)
+    validation: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)  # held-out IoU / tip error

@@ -1,0 +1,88 @@
+"""``--kind learned``: train the compact segmenter on the curated frames, score it, serialise it.
+
+Defaults chosen by measurement (docs/propose.md, ``python -m bench learn``): work size
+320x240, 224x168 training crops, batch 8, :data:`DEFAULT_STEPS` steps, torch on every core
+the machine gives it; the background channel is off by default (``--background`` turns it
+on). Background images, when used, are per video: the temporal median of frames sampled
+evenly over the whole video, read from the store.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from labeltool.learn import service
+from labeltool.learn.checkpoint import checkpoint_bytes
+from labeltool.learn.features import (
+    background_difference, background_indices, label_map, median_background, to_work,
+)
+from labeltool.learn.predict import Segmenter
+from labeltool.learn.train import TrainConfig, TrainFrame, train_net
+from labeltool.learn.validation import score_predictions
+from labeltool.record import TOOLS
+from labeltool.store import Store
+
+DEFAULT_STEPS = 400
+
+
+def video_backgrounds(store: Store, videos: list[service.VideoFacts], work_wh: tuple[int, int]) -> dict[str, np.ndarray]:
+    """``{video: (h, w, 3) uint8}`` temporal-median backgrounds at the work size."""
+
+    def read(session):  # noqa: ANN001, ANN202
+        out = {}
+        for v in videos:
+            ids = service.frame_ids_at(session, v.id, background_indices(v.frame_count))
+            images = service.frame_images(session, list(ids.values()))
+            out[v.name] = median_background(to_work(images[i], work_wh) for i in ids.values())
+        return out
+
+    return store.read(read)
+
+
+def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> list[TrainFrame]:  # noqa: ANN001
+    out = []
+    for fid in data.split.train:
+        f = data.frame(fid)
+        work = to_work(data.images[fid], cfg.work_wh)
+        masks = {t: (None if f.labels[t].is_empty else f.labels[t].mask) for t in TOOLS}
+        bg = background_difference(work, backgrounds[f.video]) if cfg.background else None
+        out.append(TrainFrame(rgb=work, labels=label_map(masks, cfg.work_wh), background=bg, video=f.video,
+                              frame_index=f.frame_index))
+    return out
+
+
+def predictions(segmenter: Segmenter, data, frame_ids: list[int], backgrounds: dict[str, np.ndarray]) -> list:  # noqa: ANN001
+    """``(prediction, truth)`` pairs for :func:`score_predictions`."""
+    pairs = []
+    for fid in frame_ids:
+        f = data.frame(fid)
+        pred = segmenter.predict(data.images[fid], backgrounds.get(f.video))
+        pairs.append(({t: (p.mask, p.tip_xy) for t, p in pred.items()}, f.labels))
+    return pairs
+
+
+def train_learned(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:  # noqa: ANN001
+    """``(checkpoint bytes, params, validation)`` for :func:`labeltool.learn.pipeline.train_model`."""
+    cfg = TrainConfig(steps=options.steps or DEFAULT_STEPS, seed=options.seed,
+                      background=bool(options.background), threads=options.threads)
+    needed = {data.frame(i).video for i in (*data.split.train, *data.split.held_out, *data.split.unseen)}
+    backgrounds = video_backgrounds(store, [data.videos[n] for n in sorted(needed)], cfg.work_wh) if cfg.background else {}
+    frames = train_frames(data, cfg, backgrounds)
+    bar = tqdm(total=cfg.steps, desc="train learned", unit="step", disable=not options.progress)
+    try:
+        net, report = train_net(frames, cfg, on_step=lambda step, loss: (bar.update(1), bar.set_postfix(loss=f"{loss:.3f}")))
+    finally:
+        bar.close()
+    segmenter = Segmenter(net, work_wh=cfg.work_wh, background=cfg.background, size_wh=data.size_wh)
+    validation = score_predictions({
+        "seen": predictions(segmenter, data, data.split.held_out, backgrounds),
+        "unseen": predictions(segmenter, data, data.split.unseen, backgrounds),
+    })
+    params = {**cfg.to_dict(), "val_fraction": options.val_fraction, "train_steps_done": report.steps,
+              "final_loss": round(report.final_loss, 4)}
+    blob = checkpoint_bytes(net, work_wh=cfg.work_wh, background=cfg.background, size_wh=data.size_wh,
+                            extra={"train_frames": len(frames)})
+    return blob, params, validation
