@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import getpass
 import time
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,6 +63,11 @@ class TrainOptions:
             raise TrainError(f"--kind must be one of {', '.join(MODEL_KINDS)}, got {self.kind!r}")
         if self.name is not None:
             check_model_name(self.name)
+        if self.weights is not None and not Path(self.weights).expanduser().is_file():
+            raise TrainError(f"--weights {self.weights} does not exist; pass a local pretrained YOLO-seg .pt, "
+                             "or leave --weights out to train from the model yaml")
+        if self.weights is not None and self.kind != "yolo":
+            raise TrainError("--weights is for --kind yolo; the learned model always trains from scratch")
         if not 0.0 <= self.val_fraction < 1.0:
             raise TrainError(f"the held-out fraction must lie in [0, 1), got {self.val_fraction}")
 

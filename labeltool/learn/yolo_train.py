@@ -109,6 +109,19 @@ def _train(data_yaml: Path, project: Path, options) -> Path:  # noqa: ANN001
     return best
 
 
+def dataset_scan(root: Path) -> dict[str, dict[str, Any]]:
+    """What ultralytics' label scan found per split (its ``labels/<split>.cache``)."""
+    import numpy as np
+
+    out = {}
+    for cache in sorted((root / "labels").glob("*.cache")):
+        results = np.load(cache, allow_pickle=True).item()
+        found, missing, empty, corrupt, total = (int(v) for v in results["results"])
+        out[cache.stem] = {"found": found, "missing": missing, "empty": empty, "corrupt": corrupt, "total": total,
+                           "messages": list(results.get("msgs", []))[:5]}
+    return out
+
+
 def train_yolo(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:  # noqa: ANN001
     """``(best.pt bytes, params, validation)`` for :func:`labeltool.learn.pipeline.train_model`."""
     from labeltool.propose.yolo import YoloProposer, file_revision
@@ -117,6 +130,7 @@ def train_yolo(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict
         tmp = Path(tmp)
         data_yaml = _export(store, data, tmp / "dataset")
         best = _train(data_yaml, tmp / "runs", options)
+        scan = dataset_scan(data_yaml.parent)
         proposer = YoloProposer.build(weights=str(best), device=options.device, imgsz=options.imgsz, conf=0.25)
         pairs = {}
         for group, ids in (("seen", data.split.held_out), ("unseen", data.split.unseen)):
@@ -129,7 +143,7 @@ def train_yolo(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict
         blob = best.read_bytes()
         params = {"model_yaml": None if options.weights else options.model_yaml, "epochs": options.epochs,
                   "imgsz": options.imgsz, "batch": options.batch, "seed": options.seed,
-                  "val_fraction": options.val_fraction,
+                  "val_fraction": options.val_fraction, "dataset_scan": scan,
                   "pretrained": None if not options.weights else {"path": str(Path(options.weights).expanduser().resolve()),
                                                                   "revision": file_revision(Path(options.weights).expanduser())}}
     return blob, params, validation
