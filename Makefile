@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	$(PIP) install -q --upgrade pip
 	# torch first: pip takes these from the local disk (a plain `torch` would download GBs)
 	$(PIP) install -q torch==2.14.1 torchvision==0.29.1
-	$(PIP) install -q -e '.[dev,yolo]'
+	$(PIP) install -q -e '.[dev,yolo,bench]'
 	# ultralytics pulls GUI OpenCV; keep the headless build as the one cv2
 	$(PIP) uninstall -q -y opencv-python || true
 	$(PIP) install -q --force-reinstall --no-deps "$$($(PIP) list --format=freeze | grep -i '^opencv-python-headless==' || echo $(OPENCV_HEADLESS))"

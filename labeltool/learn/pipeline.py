@@ -98,8 +98,8 @@ def _not_enough(options: TrainOptions, counts: dict[str, int], n: int) -> TrainE
     where = f" in video(s) {', '.join(options.videos)}" if options.videos else (
         f" in split {options.split}" if options.split else "")
     return TrainError(
-        f"not enough curated frames to train from{where}: {n} frame(s) have both tools accepted, corrected or "
-        f"marked absent in lane 0 (need at least {MIN_TRAIN_FRAMES}; 5 per video give useful models; "
+        f"not enough curated frames to train from{where}: {n} frame(s) have both tools accepted or marked "
+        f"absent in lane 0 (need at least {MIN_TRAIN_FRAMES}; 5 per video give useful models; "
         f"lane-0 labels here: {have}); correct and accept frames in the editor (`labeltool serve`), "
         "or choose other videos with --videos"
     )

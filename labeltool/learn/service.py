@@ -1,9 +1,11 @@
 """The learn package's reads of the store: curated training frames and their label snapshot.
 
-A frame is **curated** when both tools' lane-0 labels are human-finished and usable as
-training targets: accepted, corrected or absent (:data:`TRAINING_STATUSES`). Proposals are
-never training targets (a model trained on its own output learns nothing), and a rejected
-label says the mask is wrong without giving the right one, so its frame is left out.
+A frame is **curated** when both tools' lane-0 labels are finished by a person and carry a
+usable answer: accepted, or absent (:data:`TRAINING_STATUSES`, the project's "exportable"
+set). Proposals are never training targets (a model trained on its own output learns
+nothing); ``corrected`` may be half-way through an edit (it is saved on every stroke) until
+the resident accepts it; a rejected label says the mask is wrong without giving the right
+one, so its frame is left out.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from labeltool.store.labels import record_from_row
 from labeltool.store.models import Frame, FrameImage, Label, Revision, Video
 from labeltool.store.videos import decode_jpeg_rgb, get_video
 
-TRAINING_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.CORRECTED, LabelStatus.ABSENT)
+TRAINING_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.ABSENT)
 
 
 @dataclass(frozen=True)

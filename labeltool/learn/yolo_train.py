@@ -1,7 +1,7 @@
 """``--kind yolo``: train ultralytics YOLO11-seg on the curated labels, offline, and score it.
 
 1. The project's own exporter writes the curated frames of the training videos (accepted
-   and corrected labels, absent tools as negatives) as a YOLO-seg dataset into a temporary
+   labels, absent tools as negatives) as a YOLO-seg dataset into a temporary
    folder; the held-out frames are moved to its ``val`` split, and ``data.yaml`` is
    rewritten by the exporter's own :func:`~labeltool.export.yolo.data_yaml_text`.
 2. ultralytics trains ``--weights`` (a local pretrained ``.pt``) or, without one, the model
@@ -55,7 +55,7 @@ def _export(store: Store, data, root: Path) -> Path:  # noqa: ANN001
     from labeltool.export.yolo import data_yaml_text
 
     videos = tuple(sorted({data.frame(i).video for i in data.split.train}))
-    filters = ExportFilters(statuses=(LabelStatus.ACCEPTED, LabelStatus.CORRECTED), videos=videos, split_all="train")
+    filters = ExportFilters(statuses=(LabelStatus.ACCEPTED,), videos=videos, split_all="train")
     export_dataset(store, root, fmt="yolo", filters=filters, options=ExportOptions(progress=False))
     trained = {frame_stem(data.frame(i).video, data.frame(i).frame_index) for i in data.split.train}
     splits = ["train"]

@@ -92,6 +92,6 @@ def test_no_curated_labels_says_how_many_are_needed(ingested_store):
     before = store_snapshot(ingested_store)
     result = CliRunner().invoke(cli, ["--db", ingested_store.url, "train", "--steps", "1"])
     assert result.exit_code == 1
-    assert "0 frame(s) have both tools accepted, corrected or marked absent" in result.output
+    assert "0 frame(s) have both tools accepted or marked absent" in result.output
     assert "need at least 1" in result.output and "labeltool serve" in result.output
     assert store_snapshot(ingested_store) == before

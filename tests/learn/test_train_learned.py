@@ -49,13 +49,13 @@ def test_the_label_snapshot_hash_follows_the_label_versions(curated_store):
         for index in range(7):
             frame = session.scalar(select(Frame).join(Video).where(Video.name == "Suturing_B001", Frame.index == index))
             rec = get_label(session, frame.id, "left")
-            save_label(session, rec.with_changes(status=LabelStatus.CORRECTED), frame_id=frame.id,
-                       expected_version=rec.version, user_id=None, action="edit")
+            moved = rec.with_changes(tip_xy=None) if rec.tip_xy is not None else rec
+            save_label(session, moved, frame_id=frame.id, expected_version=rec.version, user_id=None, action="edit")
 
     curated_store.write(edit)
     c = train_model(curated_store, TrainOptions(videos=("Suturing_B001",), steps=1, threads=1)).model
     assert c.train_labels["labels_sha256"] != a.train_labels["labels_sha256"]
-    assert c.train_labels["frames"] == a.train_labels["frames"]  # corrected labels are curated too
+    assert c.train_labels["frames"] == a.train_labels["frames"]
 
 
 def test_proposing_with_the_model_records_it_and_keeps_human_edits(trained_store):
