@@ -204,7 +204,7 @@ def run() -> list[Row]:
         rows.append(Row("learn", "classical end to end into the store (1 core)", classical_fps, "frames/s",
                         note=where))
         _CACHE.clear()
-        if 5 in KS:
+        if 5 in KS and os.environ.get("BENCH_LEARN_BACKGROUND", "1") == "1":
             rows += _background_row(scene, 5, where)
         rows += _yolo_rows(scene, where)
         scene.store.close()

@@ -22,7 +22,7 @@ def _names(text: str | None) -> tuple[str, ...]:
 @click.option("--name", default=None, help="Model name (default <kind>-<id>).")
 @click.option("--seed", default=0, show_default=True, help="Seed of the held-out split, augmentation and weights.")
 @click.option("--val-fraction", default=0.2, show_default=True, help="Share of each video's curated frames held out.")
-@click.option("--steps", type=click.IntRange(1), default=None, help="learned: training steps (default 400).")
+@click.option("--steps", type=click.IntRange(1), default=None, help="learned: training steps (default 300).")
 @click.option("--background/--no-background", default=None,
               help="learned: also read each video's temporal-median background (default off).")
 @click.option("--threads", type=click.IntRange(1), default=None, help="learned: torch threads.")

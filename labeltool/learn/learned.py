@@ -25,7 +25,7 @@ from labeltool.learn.validation import score_predictions
 from labeltool.record import TOOLS
 from labeltool.store import Store
 
-DEFAULT_STEPS = 400
+DEFAULT_STEPS = 300
 
 
 def video_backgrounds(store: Store, videos: list[service.VideoFacts], work_wh: tuple[int, int]) -> dict[str, np.ndarray]:

@@ -9,8 +9,8 @@ logits for background, left tool and right tool.
 Architecture: a 3x3 stem at half resolution, then depthwise-separable blocks down to 1/16
 with dilated convolutions at the bottom (a receptive field of most of the frame, which the
 left/right decision needs), and a decoder that upsamples bilinearly and merges the skip
-connection of each level. About 60k parameters at the default widths; ~18 ms per 320x240
-frame on one CPU core.
+connection of each level; a thin full-resolution branch (one 3x3 convolution of the input)
+is merged last, so jaws a few pixels wide keep their outline. About 60k parameters.
 """
 
 from __future__ import annotations
@@ -31,13 +31,15 @@ class NetConfig:
 
     in_channels: int = 5            # RGB + x, y (+ 1 with the background channel)
     widths: tuple[int, int, int, int] = (16, 32, 64, 96)
+    full_res: int = 8               # channels of the full-resolution edge branch (0: none)
 
     def to_dict(self) -> dict:
         return {**asdict(self), "widths": list(self.widths)}
 
     @classmethod
     def from_dict(cls, d: dict) -> "NetConfig":
-        return cls(in_channels=int(d["in_channels"]), widths=tuple(int(w) for w in d["widths"]))
+        return cls(in_channels=int(d["in_channels"]), widths=tuple(int(w) for w in d["widths"]),
+                   full_res=int(d.get("full_res", 0)))
 
 
 def _conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -67,6 +69,10 @@ class ToolNet(nn.Module):
         self.dec3 = _sep(w3 + w2, w2)
         self.dec2 = _sep(w2 + w1, w1)
         self.dec1 = _sep(w1 + w0, w0)
+        if config.full_res:  # thin parts (jaws) need the input resolution, not half of it
+            self.full = _conv_bn(config.in_channels, config.full_res)
+            self.fuse = nn.Sequential(nn.Conv2d(w0 + config.full_res, w0, 1, bias=False), nn.BatchNorm2d(w0),
+                                      nn.ReLU(inplace=True))
         self.head = nn.Conv2d(w0, N_CLASSES, 1)
 
     @staticmethod
@@ -81,6 +87,8 @@ class ToolNet(nn.Module):
         c = self.dec3(torch.cat([self._up(d, c), c], 1))
         b = self.dec2(torch.cat([self._up(c, b), b], 1))
         a = self.dec1(torch.cat([self._up(b, a), a], 1))
+        if self.config.full_res:
+            return self.head(self.fuse(torch.cat([self._up(a, x), self.full(x)], 1)))
         return self._up(self.head(a), x)
 
 

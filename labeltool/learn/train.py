@@ -39,7 +39,7 @@ class TrainFrame:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    steps: int = 600
+    steps: int = 300
     batch_size: int = 8
     lr: float = 4e-3
     weight_decay: float = 1e-4
@@ -48,6 +48,7 @@ class TrainConfig:
     work_wh: tuple[int, int] = DEFAULT_WORK_WH
     background: bool = False
     widths: tuple[int, int, int, int] = (16, 32, 64, 96)
+    full_res: int = 8
     seed: int = 0
     threads: int | None = None      # torch threads while training (None: leave as is)
     max_seconds: float | None = None  # stop early after this long (a safety cap, not the plan)
@@ -117,7 +118,7 @@ def train_net(
         rng = np.random.default_rng(cfg.seed)
         from labeltool.learn.features import in_channels
 
-        net = ToolNet(NetConfig(in_channels=in_channels(cfg.background), widths=cfg.widths))
+        net = ToolNet(NetConfig(in_channels=in_channels(cfg.background), widths=cfg.widths, full_res=cfg.full_res))
         net.train()
         opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.steps, pct_start=0.15)

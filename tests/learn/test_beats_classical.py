@@ -1,17 +1,15 @@
 """The learned proposer, trained on a few corrected frames, beats `classical` where classical is weak.
 
-The scene: the synthetic videos (seed 11) with red and blue swapped in every stored frame,
-so the pad is blue-violet instead of pink. classical's rules (neutral chroma against a pink
-pad) were written for one scene and do not transfer; the learned proposer only needs five
-corrected frames per video of the new one.
+The scene: the ``jigsaws`` preset (black shafts on a dark bench around a white pad, clutter,
+compression), the shared synthetic videos of seed 11. classical's hand-written appearance
+rules do not transfer to it; the learned proposer needs five corrected frames per video.
 """
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
-from sqlalchemy import select, update
+from sqlalchemy import select
 
 from labeltool.learn import TrainOptions, train_model
 from labeltool.masks import mask_iou
@@ -20,23 +18,13 @@ from labeltool.propose.runner import run_proposer
 from labeltool.record import LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import get_label, save_label
-from labeltool.store.models import Frame, FrameImage, Video
+from labeltool.store.models import Frame, Video
 from labeltool.synth import load_ground_truth
 from tests.db import copy_db
 from tests.export.builders import gt_record
 
 CURATED_PER_VIDEO = 5
 TRAIN_VIDEOS = ("Suturing_B001", "Suturing_C001")
-
-
-def _swap_red_blue(store: Store) -> None:
-    def write(session) -> None:
-        for fid, jpeg in session.execute(select(FrameImage.frame_id, FrameImage.jpeg)).all():
-            bgr = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-            ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(bgr[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 95])
-            session.execute(update(FrameImage).where(FrameImage.frame_id == fid).values(jpeg=buf.tobytes()))
-
-    store.write(write)
 
 
 def _curate(store: Store, synth_dir) -> None:
@@ -74,10 +62,10 @@ def _median_iou(store: Store, synth_dir, run_id: int, video: str) -> float:
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
-def test_learned_beats_classical_on_a_scene_classical_was_not_written_for(ingested_db, synth_dir, tmp_path):
+def test_learned_beats_classical_on_the_jigsaws_scene(ingested_db, synth_dir, tmp_path):
+    assert load_ground_truth(synth_dir, "Suturing_B001").meta["scene"] == "jigsaws"
     store = Store.open(f"sqlite:///{copy_db(ingested_db, tmp_path / 'hard.db')}")
     try:
-        _swap_red_blue(store)
         classical = run_proposer(store, build_proposer("classical"))
         _curate(store, synth_dir)
         model = train_model(store, TrainOptions(kind="learned", videos=TRAIN_VIDEOS, steps=300, threads=2)).model

@@ -41,7 +41,7 @@ def test_random_yolo_seg_runs_into_the_store(yolo_weights, ingested_store):
 
 
 def test_yolo_needs_existing_weights(tmp_path, yolo_env):
-    with pytest.raises(ProposerError, match="needs --weights PATH"):
+    with pytest.raises(ProposerError, match="needs --model ID_OR_NAME .* or --weights PATH"):
         build_proposer("yolo")
     with pytest.raises(ProposerError, match=r"YOLO weights .*missing\.pt not found; pass --weights PATH"):
         build_proposer("yolo", weights=str(tmp_path / "missing.pt"))
