@@ -14,20 +14,10 @@ import pytest
 from labeltool.store import Store
 from tests.db import copy_db
 from tests.export.builders import label_store_from_gt
+from tests.propose.conftest import _one_torch_thread  # noqa: F401 - autouse: one torch thread per test
 
 CURATED = {"Suturing_B001": "train", "Suturing_C001": "train"}
 QUICK_STEPS = 60  # enough to learn something, a few seconds on one core
-
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """A shared 2-core machine: one thread per test process."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="session")

@@ -1,8 +1,9 @@
 """The learned proposer, trained on a few corrected frames, beats `classical` where classical is weak.
 
 The scene: the ``jigsaws`` preset (black shafts on a dark bench around a white pad, clutter,
-compression), the shared synthetic videos of seed 11. classical's hand-written appearance
-rules do not transfer to it; the learned proposer needs five corrected frames per video.
+compression), three 2-second videos of seed 2031 (not looked at while the learned proposer
+was developed). classical's hand-written appearance rules do not transfer to it; the
+learned proposer needs five corrected frames per video.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from labeltool.store import Store
 from labeltool.store.labels import get_label, save_label
 from labeltool.store.models import Frame, Video
 from labeltool.synth import load_ground_truth
-from tests.db import copy_db
 from tests.export.builders import gt_record
 
 CURATED_PER_VIDEO = 5
@@ -60,12 +60,20 @@ def _median_iou(store: Store, synth_dir, run_id: int, video: str) -> float:
     return float(np.median(ious))
 
 
+SEED = 2031
+
+
 @pytest.mark.slow
-@pytest.mark.timeout(600)
-def test_learned_beats_classical_on_the_jigsaws_scene(ingested_db, synth_dir, tmp_path):
-    assert load_ground_truth(synth_dir, "Suturing_B001").meta["scene"] == "jigsaws"
-    store = Store.open(f"sqlite:///{copy_db(ingested_db, tmp_path / 'hard.db')}")
+@pytest.mark.timeout(900)
+def test_learned_beats_classical_on_the_jigsaws_scene(tmp_path):
+    from labeltool.ingest import ingest_path
+    from labeltool.synth import generate_dataset
+
+    synth_dir = tmp_path / "data"
+    generate_dataset(synth_dir, n_videos=3, seed=SEED, duration_s=2.0, scene="jigsaws")
+    store = Store.open(f"sqlite:///{tmp_path / 'jigsaws.db'}")
     try:
+        assert ingest_path(store, synth_dir).ok
         classical = run_proposer(store, build_proposer("classical"))
         _curate(store, synth_dir)
         model = train_model(store, TrainOptions(kind="learned", videos=TRAIN_VIDEOS, steps=300, threads=2)).model
