@@ -39,6 +39,7 @@ N_VIDEOS, N_TRAIN = 5, 3
 KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_K", "1,3,5,10,20").split(","))
 YOLO_KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_YOLO_K", "5,20").split(",") if k)
 YOLO_EPOCHS, YOLO_IMGSZ = 40, 192
+THREADS = int(os.environ.get("BENCH_LEARN_THREADS", "0")) or None  # torch threads while training (None: all)
 SCENE = "jigsaws"
 EVAL_EVERY = 4
 
@@ -219,7 +220,8 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
     curated = scene.curate(k)
     frames = scene.eval_frames(curated)
     t0 = time.perf_counter()
-    model = train_model(scene.store, TrainOptions(kind="learned", videos=tuple(scene.train_names), val_fraction=0.0)).model
+    model = train_model(scene.store, TrainOptions(kind="learned", videos=tuple(scene.train_names), val_fraction=0.0,
+                                                  threads=THREADS)).model
     train_s = time.perf_counter() - t0
     run_id, fps = _run_proposer(scene, "learned", model=model.id, store=scene.store)
     learned = _stored_predictions(scene, run_id)
@@ -242,7 +244,17 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
                  baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s"),
              Row("learn", f"k={k}: learned end to end into the store (1 core)", fps, "frames/s",
                  note="target >= 20")]
+    _show(rows)
     return rows
+
+
+def _show(rows: list[Row]) -> None:
+    """Each learning-curve point as soon as it is measured (the table comes at the end)."""
+    import sys
+
+    from bench.common import format_table
+
+    print(format_table(rows), file=sys.stderr, flush=True)
 
 
 def _yolo_rows(scene: Scene, where: str) -> list[Row]:
@@ -268,6 +280,7 @@ def _yolo_rows(scene: Scene, where: str) -> list[Row]:
                             note=f"tip {s['tip']:.2f} px, binary {s['binary']:.3f}; imgsz {YOLO_IMGSZ}, "
                                  f"{YOLO_EPOCHS} epochs from scratch; {where}"))
         rows.append(Row("learn", f"k={k}: labeltool train --kind yolo", train_s, "s", note=f"{fps:.1f} frames/s propose"))
+        _show(rows[-3:])
     return rows
 
 

@@ -77,8 +77,13 @@ def _export(store: Store, data, root: Path) -> Path:  # noqa: ANN001
 
 def _train(data_yaml: Path, project: Path, options) -> Path:  # noqa: ANN001
     offline_ultralytics()
-    from ultralytics import YOLO
-    from ultralytics.utils import SETTINGS
+    try:
+        from ultralytics import YOLO
+        from ultralytics.utils import SETTINGS
+    except ImportError:
+        from labeltool.learn.pipeline import TrainError
+
+        raise TrainError("--kind yolo needs ultralytics: pip install 'labeltool[yolo]' (or use --kind learned)") from None
 
     from labeltool.propose.hub import resolve_device
 

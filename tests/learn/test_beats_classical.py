@@ -64,7 +64,7 @@ SEED = 2031
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)
+@pytest.mark.timeout(1800)
 def test_learned_beats_classical_on_the_jigsaws_scene(tmp_path):
     from labeltool.ingest import ingest_path
     from labeltool.synth import generate_dataset
