@@ -88,7 +88,9 @@ def resident_edits(store: Store, resident: str, lane: int) -> int:
                 results = [actions.set_frame_status(store, user, vid, idx, v, "accepted")]
             elif k % 4 == 1:
                 tip = labels["right"].tip_xy or (320.0, 240.0)
-                results = [actions.set_tip(store, user, vid, idx, "right", v["right"], (tip[0] + 3, tip[1] + 2)),
+                (h, w), (dx, dy) = labels["right"].size_hw, (3, 2)  # nudge the tip, inwards at a border
+                moved = (tip[0] + dx if tip[0] + dx < w else tip[0] - dx, tip[1] + dy if tip[1] + dy < h else tip[1] - dy)
+                results = [actions.set_tip(store, user, vid, idx, "right", v["right"], moved),
                            actions.set_status(store, user, vid, idx, "left", v["left"], "accepted")]
             elif k % 4 == 2:
                 results = [actions.mark_absent(store, user, vid, idx, "left", v["left"]),
