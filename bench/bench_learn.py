@@ -92,10 +92,10 @@ class Scene:
 
         chosen = {}
 
-        def write(session) -> None:  # noqa: ANN001
+        def write(session) -> None:
             session.execute(delete(Label).where(Label.lane == 0, Label.source == "human"))
             session.execute(delete(Model))
-            for vid, name, frames in self.videos[:N_TRAIN]:
+            for _vid, name, frames in self.videos[:N_TRAIN]:
                 idx = _curated_indices(len(frames), k)
                 chosen[name] = idx
                 for j in idx:
@@ -108,7 +108,7 @@ class Scene:
                             session.flush()
                         save_label(session, rec, frame_id=fid, expected_version=0, user_id=None, action="accept")
 
-        def select_label(fid: int, tool: str):  # noqa: ANN202
+        def select_label(fid: int, tool: str):
             from sqlalchemy import select
 
             return select(Label).where(Label.frame_id == fid, Label.tool == tool, Label.lane == 0)
@@ -146,7 +146,7 @@ def _errors(pred: dict, truth: dict) -> tuple[list[float], list[float], float]:
     return ious, tips, mask_iou(union_p, union_t)
 
 
-def _score(scene: Scene, frames: list, predict) -> dict:  # noqa: ANN001
+def _score(scene: Scene, frames: list, predict) -> dict:
     ious, tips, binary = [], [], []
     for name, fid, j, src in frames:
         a, b, c = _errors(predict(name, fid, j), scene.truth(name, src))
@@ -157,7 +157,7 @@ def _score(scene: Scene, frames: list, predict) -> dict:  # noqa: ANN001
             "n": len(frames)}
 
 
-def _stored_predictions(scene: Scene, run_id: int):  # noqa: ANN202
+def _stored_predictions(scene: Scene, run_id: int):
     from sqlalchemy import select
 
     from labeltool.record import LabelRecord
@@ -192,7 +192,7 @@ def _run_proposer(scene: Scene, name: str, **options) -> tuple[int, float]:
 
 
 def run() -> list[Row]:
-    from bench.learn_baseline import ForestBaseline, _CACHE
+    from bench.learn_baseline import _CACHE, ForestBaseline
 
     rows: list[Row] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -212,7 +212,7 @@ def run() -> list[Row]:
     return rows
 
 
-def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]:  # noqa: ANN001
+def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]:
     from bench.learn_baseline import cached_features
     from labeltool.learn import TrainOptions, train_model
     from labeltool.store.videos import frame_rgb

@@ -33,19 +33,19 @@ def features(rgb: np.ndarray) -> np.ndarray:
 _CACHE: dict[int, np.ndarray] = {}  # evaluation frames' features (float16), reused for every k
 
 
-def cached_features(frame_id: int, rgb_of) -> np.ndarray:  # noqa: ANN001
+def cached_features(frame_id: int, rgb_of) -> np.ndarray:
     if frame_id not in _CACHE:
         _CACHE[frame_id] = features(rgb_of(frame_id)).astype(np.float16)
     return _CACHE[frame_id]
 
 
 class ForestBaseline:
-    def __init__(self, forest, train_s: float) -> None:  # noqa: ANN001
+    def __init__(self, forest, train_s: float) -> None:
         self.forest = forest
         self.train_s = train_s
 
     @classmethod
-    def train(cls, scene, curated: dict[str, list[int]], seed: int = 0) -> "ForestBaseline":  # noqa: ANN001
+    def train(cls, scene, curated: dict[str, list[int]], seed: int = 0) -> ForestBaseline:
         from sklearn.ensemble import RandomForestClassifier
 
         from labeltool.store.videos import frame_rgb
@@ -56,14 +56,15 @@ class ForestBaseline:
         for _, name, frames in scene.videos:
             for j in curated.get(name, []):
                 fid, _, src = frames[j]
-                feats = features(scene.store.read(lambda s: frame_rgb(s, fid)))
+                feats = features(scene.store.read(lambda s, fid=fid: frame_rgb(s, fid)))
                 truth = scene.truth(name, src)
                 tool = (truth["left"][0] | truth["right"][0]).astype(np.uint8)
                 target = cv2.resize(tool, WORK_WH, interpolation=cv2.INTER_NEAREST).ravel()
                 flat = feats.reshape(-1, feats.shape[-1])
                 for value in (0, 1):
                     idx = np.flatnonzero(target == value)
-                    take = rng.choice(idx, size=min(len(idx), PIXELS_PER_FRAME // 2), replace=False) if len(idx) else idx
+                    n = min(len(idx), PIXELS_PER_FRAME // 2)
+                    take = rng.choice(idx, size=n, replace=False) if len(idx) else idx
                     xs.append(flat[take])
                     ys.append(np.full(len(take), value, np.uint8))
         forest = RandomForestClassifier(n_estimators=50, max_depth=16, n_jobs=2, random_state=seed)
@@ -75,7 +76,8 @@ class ForestBaseline:
         from labeltool.propose.tips import mask_to_tip_xy
 
         h, w = size_hw
-        prob = self.forest.predict_proba(feats.reshape(-1, feats.shape[-1]).astype(np.float32))[:, 1].reshape(WORK_WH[1], WORK_WH[0])
+        flat = feats.reshape(-1, feats.shape[-1]).astype(np.float32)
+        prob = self.forest.predict_proba(flat)[:, 1].reshape(WORK_WH[1], WORK_WH[0])
         tool = cv2.resize(prob.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
         n, lab, stats, centres = cv2.connectedComponentsWithStats(tool.astype(np.uint8), connectivity=8)
         masks = {"left": np.zeros((h, w), bool), "right": np.zeros((h, w), bool)}

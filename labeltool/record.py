@@ -6,13 +6,35 @@ it came from (a proposer run or a person) and its curation status. Proposers pro
 the store persists it, the UI edits it, the sampler and dashboard read its flags, exporters
 and the 3D evaluation consume it. It validates itself once, on construction, so nothing
 downstream re-checks shapes.
+
+The vocabulary of curation is defined here, once, on :class:`LabelStatus`, and every view
+uses it (the work queue, ``labeltool progress`` and the dashboard, label quality, the
+export, the 3D evaluation, the sampler):
+
+- ``LabelStatus.HUMAN`` = corrected, accepted, rejected, absent: a person has looked at the
+  label. A proposal never replaces it; the sampler leaves such videos out.
+- ``LabelStatus.DONE`` = accepted, rejected, absent: a person's final decision, nothing is
+  left to do on the label. The queue, ``progress`` and the dashboard count these.
+- ``LabelStatus.EXPORTABLE`` = accepted, absent: the done labels that carry a usable answer
+  (an instance, or a known negative). What an export takes by default and what a model
+  should be trained on.
+- ``LabelStatus.HUMAN_MASK`` = corrected, accepted, absent: the mask and tip are a person's.
+  Correction size, inter-annotator agreement and ``evaluate --labels accepted`` read these.
+
+``corrected`` is *not* done: every brush stroke, tip click or refinement is saved at once as
+``corrected``, so a corrected label may be half-way through; accepting it says it is
+finished. A **frame** is done when every tool's label is done (:func:`frame_done`): the
+queue stops listing it, progress counts it, and a default export writes it unless one of
+its tools was rejected (a rejected label is final but unusable: the tool is in the frame
+without a correct mask, so the frame can teach neither tool).
 """
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -22,25 +44,56 @@ TOOLS: tuple[str, str] = ("left", "right")
 
 
 class LabelStatus(str, enum.Enum):
-    """Curation status. Everything but ``proposed`` is a human decision."""
+    """Curation status of one label, and the named sets of the vocabulary (module docstring)."""
 
     PROPOSED = "proposed"    # machine output, nobody has looked at it
-    CORRECTED = "corrected"  # a person changed the mask or tip
+    CORRECTED = "corrected"  # a person changed the mask or tip (and may not be finished)
     ACCEPTED = "accepted"    # a person confirmed it (possibly after correcting)
     REJECTED = "rejected"    # a person says the label is wrong and unusable
     ABSENT = "absent"        # a person says the tool is not in the frame
 
+    # The named sets (assigned below the class, once its members exist).
+    HUMAN: ClassVar[frozenset[LabelStatus]]
+    DONE: ClassVar[frozenset[LabelStatus]]
+    EXPORTABLE: ClassVar[frozenset[LabelStatus]]
+    HUMAN_MASK: ClassVar[frozenset[LabelStatus]]
+
     @property
     def is_human(self) -> bool:
-        return self is not LabelStatus.PROPOSED
+        return self in LabelStatus.HUMAN
+
+    @property
+    def is_done(self) -> bool:
+        return self in LabelStatus.DONE
+
+    @staticmethod
+    def values(statuses: Iterable[LabelStatus]) -> list[str]:
+        """The sorted string values of ``statuses`` (for SQL ``IN`` clauses and JSON)."""
+        return sorted(LabelStatus(s).value for s in statuses)
 
 
-HUMAN_STATUSES = frozenset(s for s in LabelStatus if s.is_human)
+LabelStatus.HUMAN = frozenset({LabelStatus.CORRECTED, LabelStatus.ACCEPTED, LabelStatus.REJECTED, LabelStatus.ABSENT})
+LabelStatus.DONE = frozenset({LabelStatus.ACCEPTED, LabelStatus.REJECTED, LabelStatus.ABSENT})
+LabelStatus.EXPORTABLE = frozenset({LabelStatus.ACCEPTED, LabelStatus.ABSENT})
+LabelStatus.HUMAN_MASK = frozenset({LabelStatus.CORRECTED, LabelStatus.ACCEPTED, LabelStatus.ABSENT})
+HUMAN_STATUSES = LabelStatus.HUMAN  # the older name
+
+HUMAN_SOURCE = "human"  # ``LabelRecord.source`` of a label a person made or changed
+NO_SOURCE = "none"      # ``LabelRecord.source`` of an empty placeholder: nothing stored, nothing proposed
 
 
-def _check_tool(tool: str) -> str:
+def frame_done(statuses: Mapping[str, LabelStatus | str | None]) -> bool:
+    """Whether a frame is done: every tool's label is done (a tool without a label is not).
+
+    ``statuses`` maps tool to status (a :class:`LabelStatus`, its value, or ``None``).
+    """
+    return all(statuses.get(t) is not None and LabelStatus(statuses[t]).is_done for t in TOOLS)
+
+
+def check_tool(tool: str, error: type[Exception] = ValueError) -> str:
+    """``tool`` if it is ``"left"`` or ``"right"``, else raise ``error`` naming the choice."""
     if tool not in TOOLS:
-        raise ValueError(f"tool must be one of {TOOLS}, got {tool!r}")
+        raise error(f"unknown tool {tool!r}; choose left or right")
     return tool
 
 
@@ -69,7 +122,7 @@ class LabelRecord:
     visible: bool = True
     score: float | None = None
     status: LabelStatus = LabelStatus.PROPOSED
-    source: str = "human"
+    source: str = HUMAN_SOURCE
     run_id: int | None = None
     author: str | None = None
     flags: dict[str, Any] = field(default_factory=dict)
@@ -80,7 +133,7 @@ class LabelRecord:
     label_id: int | None = None
 
     def __post_init__(self) -> None:
-        _check_tool(self.tool)
+        check_tool(self.tool)
         check_rle(self.rle)  # shape of the dict, counts alphabet, runs that fill the size exactly
         h, w = self.size_hw
         if not isinstance(self.status, LabelStatus):
@@ -112,17 +165,17 @@ class LabelRecord:
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def from_mask(cls, mask: np.ndarray, *, tool: str, **kwargs: Any) -> "LabelRecord":
+    def from_mask(cls, mask: np.ndarray, *, tool: str, **kwargs: Any) -> LabelRecord:
         """Build from a ``(H, W)`` bool/uint8 mask; box and area follow from the mask."""
         return cls(tool=tool, rle=mask_to_rle(mask), **kwargs)
 
     @classmethod
-    def absent(cls, *, tool: str, size_hw: tuple[int, int], **kwargs: Any) -> "LabelRecord":
+    def absent(cls, *, tool: str, size_hw: tuple[int, int], **kwargs: Any) -> LabelRecord:
         """A label for a tool that is not in the frame (empty mask, no tip)."""
         kwargs.setdefault("visible", False)
         return cls.from_mask(np.zeros(size_hw, dtype=bool), tool=tool, tip_xy=None, **kwargs)
 
-    def with_changes(self, **changes: Any) -> "LabelRecord":
+    def with_changes(self, **changes: Any) -> LabelRecord:
         """A validated copy with some fields replaced (``mask=`` re-encodes the RLE)."""
         if "mask" in changes:
             changes["rle"] = mask_to_rle(changes.pop("mask"))
@@ -174,7 +227,7 @@ class LabelRecord:
         }
 
     @classmethod
-    def from_payload(cls, payload: dict[str, Any], **kwargs: Any) -> "LabelRecord":
+    def from_payload(cls, payload: dict[str, Any], **kwargs: Any) -> LabelRecord:
         tip = payload.get("tip_xy")
         return cls(
             tool=payload["tool"],
@@ -183,7 +236,7 @@ class LabelRecord:
             visible=payload.get("visible", True),
             score=payload.get("score"),
             status=payload.get("status", "proposed"),  # validated (with the fix) on construction
-            source=payload.get("source", "human"),
+            source=payload.get("source", HUMAN_SOURCE),
             run_id=payload.get("run_id"),
             author=payload.get("author"),
             flags=payload.get("flags") or {},

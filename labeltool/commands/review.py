@@ -97,7 +97,8 @@ def assign(ref: StoreRef, residents: str, lane: int, batch: str | None, video: s
 @cli.command()
 @click.option("--json", "as_json", is_flag=True, help="Print the whole report as JSON.")
 @click.option("--csv", "csv_dir", type=click.Path(path_type=Path), default=None, help="Write every table as DIR/<table>.csv.")
-@click.option("--charts", "charts_dir", type=click.Path(path_type=Path), default=None, help="Write the charts as DIR/<chart>.png.")
+@click.option("--charts", "charts_dir", type=click.Path(path_type=Path), default=None,
+              help="Write the charts as DIR/<chart>.png.")
 @pass_store
 def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Path | None) -> None:
     """Annotation progress, throughput, label quality and inter-annotator agreement."""
@@ -113,10 +114,11 @@ def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Pat
         click.echo(json.dumps(report, indent=2))
     else:
         t = report["totals"]
-        click.echo(f"{t['videos']} videos, {t['labels']} labels: {t['to_do']} to do, {t['corrected']} corrected, "
-                   f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent ({t['done_pct']}% done)")
-        _echo_table(report["videos"], ["video", "stratum", "split", "assigned", "frames", "to_do", "corrected",
-                                       "accepted", "rejected", "absent", "done_pct"])
+        click.echo(f"{t['videos']} videos, {t['frames_done']} / {t['frames']} frames done, {t['labels']} labels: "
+                   f"{t['to_do']} to do ({t['corrected']} corrected, not yet accepted), {t['accepted']} accepted, "
+                   f"{t['rejected']} rejected, {t['absent']} absent ({t['done_pct']}% done)")
+        _echo_table(report["videos"], ["video", "stratum", "split", "assigned", "frames", "frames_done", "to_do",
+                                       "corrected", "accepted", "rejected", "absent", "done_pct"])
         click.echo("")
         _echo_table(report["residents"], ["resident", "videos", "assigned_labels", "to_do", "corrected", "accepted",
                                           "rejected", "absent", "active_hours", "frames_per_hour"])

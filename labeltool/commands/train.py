@@ -33,7 +33,7 @@ def _names(text: str | None) -> tuple[str, ...]:
 @click.option("--batch", type=click.IntRange(1), default=8, show_default=True, help="yolo: batch size.")
 @click.option("--device", default="auto", show_default=True, help="yolo: auto, cpu or cuda.")
 @pass_store
-def train(ref: StoreRef, videos: str | None, **options) -> None:  # noqa: ANN003
+def train(ref: StoreRef, videos: str | None, **options) -> None:
     """Train a proposer model on the curated labels (lane 0, human-finished) and register it."""
     from labeltool.learn.pipeline import TrainOptions, train_model
 
@@ -47,7 +47,7 @@ def models() -> None:
     """Registered proposer models: list, show, remove."""
 
 
-def _fmt(v) -> str:  # noqa: ANN001
+def _fmt(v) -> str:
     return "-" if v is None else str(v)
 
 

@@ -46,7 +46,7 @@ def load_segmenter(blob: bytes, *, name: str = "file", tip_rule: str | None = No
 
     try:
         payload = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for bad bytes
+    except Exception as exc:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if "weights_only" in text or "Unsupported global" in text:
             raise _refuse("a pickled Python object (such as a YOLO .pt)", name) from None

@@ -17,7 +17,11 @@ from tqdm import tqdm
 from labeltool.learn import service
 from labeltool.learn.checkpoint import checkpoint_bytes
 from labeltool.learn.features import (
-    background_difference, background_indices, label_map, median_background, to_work,
+    background_difference,
+    background_indices,
+    label_map,
+    median_background,
+    to_work,
 )
 from labeltool.learn.predict import Segmenter
 from labeltool.learn.train import TrainConfig, TrainFrame, train_net
@@ -31,7 +35,7 @@ DEFAULT_STEPS = 300
 def video_backgrounds(store: Store, videos: list[service.VideoFacts], work_wh: tuple[int, int]) -> dict[str, np.ndarray]:
     """``{video: (h, w, 3) uint8}`` temporal-median backgrounds at the work size."""
 
-    def read(session):  # noqa: ANN001, ANN202
+    def read(session):
         out = {}
         for v in videos:
             ids = service.frame_ids_at(session, v.id, background_indices(v.frame_count))
@@ -42,7 +46,7 @@ def video_backgrounds(store: Store, videos: list[service.VideoFacts], work_wh: t
     return store.read(read)
 
 
-def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> list[TrainFrame]:  # noqa: ANN001
+def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> list[TrainFrame]:
     out = []
     for fid in data.split.train:
         f = data.frame(fid)
@@ -54,7 +58,7 @@ def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> 
     return out
 
 
-def predictions(segmenter: Segmenter, data, frame_ids: list[int], backgrounds: dict[str, np.ndarray]) -> list:  # noqa: ANN001
+def predictions(segmenter: Segmenter, data, frame_ids: list[int], backgrounds: dict[str, np.ndarray]) -> list:
     """``(prediction, truth)`` pairs for :func:`score_predictions`."""
     pairs = []
     for fid in frame_ids:
@@ -64,7 +68,7 @@ def predictions(segmenter: Segmenter, data, frame_ids: list[int], backgrounds: d
     return pairs
 
 
-def train_learned(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:  # noqa: ANN001
+def train_learned(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:
     """``(checkpoint bytes, params, validation)`` for :func:`labeltool.learn.pipeline.train_model`."""
     cfg = TrainConfig(steps=options.steps or DEFAULT_STEPS, seed=options.seed,
                       background=bool(options.background), threads=options.threads)

@@ -37,7 +37,7 @@ class NetConfig:
         return {**asdict(self), "widths": list(self.widths)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "NetConfig":
+    def from_dict(cls, d: dict) -> NetConfig:
         return cls(in_channels=int(d["in_channels"]), widths=tuple(int(w) for w in d["widths"]),
                    full_res=int(d.get("full_res", 0)))
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import getpass
 import time
-from pathlib import Path
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -108,7 +108,7 @@ def _not_enough(options: TrainOptions, counts: dict[str, int], n: int) -> TrainE
 def load_curated(store: Store, options: TrainOptions) -> CuratedData:
     """The curated frames, their split and pixels (one read)."""
 
-    def read(session):  # noqa: ANN001, ANN202
+    def read(session):
         chosen = service.videos_facts(session, list(options.videos) or None, options.split)
         if not chosen:
             raise TrainError(f"no videos in split {options.split!r}; set splits with `labeltool sample` "

@@ -22,7 +22,7 @@ from labeltool.store.labels import record_from_row
 from labeltool.store.models import Frame, FrameImage, Label, Revision, Video
 from labeltool.store.videos import decode_jpeg_rgb, get_video
 
-TRAINING_STATUSES = (LabelStatus.ACCEPTED, LabelStatus.ABSENT)
+TRAINING_STATUSES = tuple(sorted(LabelStatus.EXPORTABLE, key=lambda s: s.value))  # accepted, absent
 
 
 @dataclass(frozen=True)

@@ -84,7 +84,7 @@ def _batch(rng: np.random.Generator, frames: Sequence[TrainFrame], cfg: TrainCon
     return torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.int64))
 
 
-def _loss(logits, target, dice_weight: float):  # noqa: ANN001, ANN202 - torch tensors
+def _loss(logits, target, dice_weight: float):
     from torch.nn import functional as F
 
     ce = F.cross_entropy(logits, target)
@@ -102,7 +102,7 @@ def train_net(
     frames: Sequence[TrainFrame],
     cfg: TrainConfig = TrainConfig(),
     *,
-    augment_cfg: AugmentConfig = AugmentConfig(),
+    augment_cfg: AugmentConfig | None = None,
     on_step: Callable[[int, float], None] | None = None,
 ) -> tuple[ToolNet, TrainReport]:
     """Train a fresh :class:`ToolNet` on ``frames``; ``on_step(step, loss)`` after each step."""
@@ -125,7 +125,7 @@ def train_net(
         report = TrainReport()
         t0 = time.perf_counter()
         for step in range(cfg.steps):
-            x, y = _batch(rng, frames, cfg, augment_cfg)
+            x, y = _batch(rng, frames, cfg, augment_cfg or AugmentConfig())
             loss = _loss(net(x), y, cfg.dice_weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()

@@ -48,7 +48,7 @@ def offline_ultralytics() -> None:
                 shutil.copy(font, target)
 
 
-def _export(store: Store, data, root: Path) -> Path:  # noqa: ANN001
+def _export(store: Store, data, root: Path) -> Path:
     """A YOLO-seg export of the training videos with the held-out frames as ``val``."""
     from labeltool.export import ExportFilters, ExportOptions, export_dataset
     from labeltool.export.selection import frame_stem
@@ -75,7 +75,7 @@ def _export(store: Store, data, root: Path) -> Path:  # noqa: ANN001
     return root / "data.yaml"
 
 
-def _train(data_yaml: Path, project: Path, options) -> Path:  # noqa: ANN001
+def _train(data_yaml: Path, project: Path, options) -> Path:
     offline_ultralytics()
     try:
         from ultralytics import YOLO
@@ -127,7 +127,7 @@ def dataset_scan(root: Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def train_yolo(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:  # noqa: ANN001
+def train_yolo(data, options, store: Store) -> tuple[bytes, dict[str, Any], dict[str, Any]]:
     """``(best.pt bytes, params, validation)`` for :func:`labeltool.learn.pipeline.train_model`."""
     from labeltool.propose.yolo import YoloProposer, file_revision
 

@@ -39,7 +39,7 @@ class LearnedProposer(Proposer):
         self._background: np.ndarray | None = None
 
     @classmethod
-    def build(cls, **options: Any) -> "LearnedProposer":
+    def build(cls, **options: Any) -> LearnedProposer:
         from labeltool.learn.checkpoint import load_segmenter
 
         self = cls(**options)
@@ -64,7 +64,7 @@ class LearnedProposer(Proposer):
     def check_videos(self, videos: list[VideoInfo]) -> None:
         check_frame_size(self._built(), videos)
 
-    def _built(self):  # noqa: ANN202
+    def _built(self):
         if self.info is None or self.segmenter is None:
             raise ProposerError("the learned proposer was not built; use LearnedProposer.build(model=..., store=...)")
         return self.info

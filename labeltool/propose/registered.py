@@ -26,7 +26,7 @@ def load_registered(store: Any, ref: int | str, kind: str) -> tuple[ModelInfo, b
         raise ProposerError(f"--model needs the store the model is registered in (pass --db); "
                             f"the {kind} proposer was built without one")
 
-    def read(session):  # noqa: ANN001, ANN202
+    def read(session):
         info = get_model(session, ref, kind=kind)
         return info, model_weights(session, info.id)
 

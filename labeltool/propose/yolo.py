@@ -70,7 +70,7 @@ class YoloProposer(Proposer):
         self._revision: str | None = None
 
     @classmethod
-    def build(cls, **options: Any) -> "YoloProposer":
+    def build(cls, **options: Any) -> YoloProposer:
         self = cls(**options)
         if "model" in self.options:
             from labeltool.propose.registered import load_registered, weights_file
@@ -91,9 +91,10 @@ class YoloProposer(Proposer):
             raise ProposerError("the yolo proposer needs ultralytics: pip install 'labeltool[yolo]'") from None
         try:
             self.model = YOLO(str(path), task="segment")
-        except Exception as exc:  # noqa: BLE001 - ultralytics/torch raise many kinds for a bad file
-            raise ProposerError(f"cannot load YOLO weights {path} ({str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__}); "
-                                "the file is corrupt or not a YOLO model: train it again (labeltool train --kind yolo)") from None
+        except Exception as exc:
+            why = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+            raise ProposerError(f"cannot load YOLO weights {path} ({why}); the file is corrupt or not a YOLO model: "
+                                "train it again (labeltool train --kind yolo)") from None
         if getattr(self.model, "task", "segment") != "segment":
             raise ProposerError(f"{path} is a {self.model.task} model; the yolo proposer needs a segmentation (-seg) model")
         self._device = resolve_device(self.options["device"])

@@ -11,18 +11,24 @@ or not, excluded ones included, each with its stratum and a reason dict), one
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from labeltool.record import HUMAN_STATUSES
+from labeltool.record import LabelStatus
 from labeltool.sample.allocate import Candidate, pick_videos, split_videos
 from labeltool.sample.frames import FramePick, pick_frames
 from labeltool.sample.strata import (
-    FACTORS, Difficulty, ProposalSignal, choose_levels, quantile_bins,
-    signals_to_difficulty, signals_to_frame_difficulty, stratum_key,
+    FACTORS,
+    Difficulty,
+    ProposalSignal,
+    choose_levels,
+    quantile_bins,
+    signals_to_difficulty,
+    signals_to_frame_difficulty,
+    stratum_key,
 )
 from labeltool.store import Store, StoreError
 from labeltool.store.models import Frame, FrameSelection, Label, Proposal, Run, SamplingDecision, Video
@@ -116,7 +122,7 @@ class SamplePlan:
 
 
 def default_batch_name(seed: int) -> str:
-    return f"sample-s{seed}-{datetime.now(timezone.utc):%Y%m%d-%H%M%S}"
+    return f"sample-s{seed}-{datetime.now(UTC):%Y%m%d-%H%M%S}"
 
 
 # -- reads ----------------------------------------------------------------------------------
@@ -125,7 +131,7 @@ def human_label_counts(session: Session) -> dict[int, int]:
     rows = session.execute(
         select(Frame.video_id, func.count())
         .join(Label, Label.frame_id == Frame.id)
-        .where(Label.status.in_(sorted(s.value for s in HUMAN_STATUSES)))
+        .where(Label.status.in_(LabelStatus.values(LabelStatus.HUMAN)))
         .group_by(Frame.video_id)
     ).all()
     return {int(v): int(c) for v, c in rows}
@@ -271,7 +277,7 @@ def _spread_key(d: VideoDecision, levels: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(value[f] for f in FACTORS if f not in levels)
 
 
-def _progress(items: list, enabled: bool, desc: str):  # noqa: ANN202 - list or tqdm
+def _progress(items: list, enabled: bool, desc: str):  # list or tqdm
     if not enabled:
         return items
     from tqdm import tqdm
@@ -313,6 +319,37 @@ def run_sample(store: Store, options: SampleOptions, *, dry_run: bool = False, p
         return plan
 
     return store.write(work)
+
+
+def latest_decisions(session: Session, batch: str | None = None) -> dict[int, SamplingDecision]:
+    """``video_id -> its latest sampling decision`` (of ``batch``, when given)."""
+    q = select(SamplingDecision).order_by(SamplingDecision.id)
+    if batch is not None:
+        q = q.where(SamplingDecision.batch == batch)
+    return {d.video_id: d for d in session.scalars(q)}
+
+
+def picked_video_ids(session: Session) -> set[int]:
+    """Videos whose latest sampling decision picked them (one query)."""
+    latest = (
+        select(SamplingDecision.video_id, func.max(SamplingDecision.id).label("last"))
+        .group_by(SamplingDecision.video_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(SamplingDecision.video_id).join(latest, SamplingDecision.id == latest.c.last)
+        .where(SamplingDecision.picked.is_(True))
+    ).all()
+    return {int(r[0]) for r in rows}
+
+
+def selected_frame_count(session: Session, batch: str, video_id: int) -> int:
+    """Frames of ``video_id`` that sampling batch ``batch`` selected."""
+    return int(session.scalar(
+        select(func.count()).select_from(FrameSelection)
+        .join(Frame, Frame.id == FrameSelection.frame_id)
+        .where(FrameSelection.batch == batch, Frame.video_id == video_id)
+    ) or 0)
 
 
 def latest_batch(session: Session) -> str | None:

@@ -16,7 +16,9 @@ component           badness
 
 and the difficulty is the mean of the components that have data (a proposer that writes no
 ``iou_prev`` simply leaves that component out). The same formula, applied to the one or two
-proposals of a single frame, ranks frames inside a video (:func:`signals_to_frame_difficulty`).
+proposals of a single frame (:func:`frame_difficulty`), picks the hard frames of a video
+(:func:`signals_to_frame_difficulty`) and orders the correction queue
+(:mod:`labeltool.curate.queue`): there is one difficulty formula.
 
 Videos are binned by quantiles of their difficulty (:func:`quantile_bins`); a video with no
 proposals is ``unscored`` and forms its own bin. A stratum key joins the chosen factors,
@@ -26,6 +28,7 @@ factors are used is decided by :func:`choose_levels` (see its docstring for spar
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,7 +61,7 @@ class ProposalSignal:
     @classmethod
     def from_flags(
         cls, *, frame_index: int, tool: str, score: float | None, flags: Mapping[str, Any] | None
-    ) -> "ProposalSignal":
+    ) -> ProposalSignal:
         flags = flags or {}
         return cls(
             frame_index=int(frame_index),
@@ -101,7 +104,7 @@ def _finite(value: Any) -> float | None:
         v = float(value)
     except (TypeError, ValueError):
         return None
-    return v if np.isfinite(v) else None
+    return v if math.isfinite(v) else None
 
 
 def _round(value: float | None, digits: int = 4) -> float | None:
@@ -110,7 +113,11 @@ def _round(value: float | None, digits: int = 4) -> float | None:
 
 def _mean(values: Iterable[float | None]) -> float | None:
     vals = [v for v in values if v is not None]
-    return float(np.mean(vals)) if vals else None
+    if not vals:
+        return None
+    # Few values (a frame's signals, the components): numpy sums fewer than 8 in order too, so
+    # this is the same number without numpy's call overhead (the queue runs it after every save).
+    return sum(vals) / len(vals) if len(vals) < 8 else float(np.mean(vals))
 
 
 def components_to_difficulty(
@@ -125,7 +132,7 @@ def components_to_difficulty(
         missing_frac,
     ]
     value = _mean(parts)
-    return None if value is None else float(np.clip(value, 0.0, 1.0))
+    return None if value is None else min(max(float(value), 0.0), 1.0)
 
 
 def signals_to_difficulty(signals: Sequence[ProposalSignal]) -> Difficulty:
@@ -146,20 +153,25 @@ def signals_to_difficulty(signals: Sequence[ProposalSignal]) -> Difficulty:
     )
 
 
+def frame_difficulty(signals: Sequence[ProposalSignal]) -> float | None:
+    """One frame's difficulty from its proposals (one per tool): the same formula, with
+    ``missing`` 1 when a tool is flagged missing; ``None`` without proposals."""
+    if not signals:
+        return None
+    return components_to_difficulty(
+        mean_score=_mean(s.score for s in signals),
+        mean_iou_prev=_mean(s.iou_prev for s in signals),
+        tip_jitter_px=_mean(s.tip_jump_px for s in signals),
+        missing_frac=1.0 if any(s.tool_missing for s in signals) else 0.0,
+    )
+
+
 def signals_to_frame_difficulty(signals: Sequence[ProposalSignal]) -> dict[int, float | None]:
-    """Per-frame difficulty (same formula; ``missing`` is 1 when a tool is flagged missing)."""
+    """Per-frame difficulty (:func:`frame_difficulty` of each frame's proposals)."""
     by_frame: dict[int, list[ProposalSignal]] = {}
     for s in signals:
         by_frame.setdefault(s.frame_index, []).append(s)
-    return {
-        f: components_to_difficulty(
-            mean_score=_mean(s.score for s in ss),
-            mean_iou_prev=_mean(s.iou_prev for s in ss),
-            tip_jitter_px=_mean(s.tip_jump_px for s in ss),
-            missing_frac=1.0 if any(s.tool_missing for s in ss) else 0.0,
-        )
-        for f, ss in sorted(by_frame.items())
-    }
+    return {f: frame_difficulty(ss) for f, ss in sorted(by_frame.items())}
 
 
 def bin_labels(n_bins: int) -> list[str]:

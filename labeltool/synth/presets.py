@@ -18,7 +18,8 @@ thread); a preset only decides the appearance, drawn from its own random stream:
   comparisons with earlier figures.
 
 ``mixed`` draws one of the four per video. Randomised within every preset: light position,
-intensity and white balance, exposure (auto-exposure on the pad for ``jigsaws``), defocus, sensor noise, compression quality, shaft
+intensity and white balance, exposure (auto-exposure on the pad for ``jigsaws``), defocus,
+sensor noise, compression quality, shaft
 colour, jaw shape (needle driver or grasper), vignetting, lighting drift and flicker; per
 preset as listed above.
 """
@@ -84,7 +85,8 @@ class Look:
         """The drawn choices, JSON-ready (written to the ground-truth sidecar)."""
         return {
             "scene": self.scene, "surface": self.surface, "shaft": self.shaft, "jaws": list(self.jaws),
-            "fov": self.fov, "fov_size": round(self.fov_size, 6), "fov_centre_px": [round(float(v), 4) for v in self.fov_centre_px],
+            "fov": self.fov, "fov_size": round(self.fov_size, 6),
+            "fov_centre_px": [round(float(v), 4) for v in self.fov_centre_px],
             "capture_scale": self.capture_scale, "interlace": self.interlace,
             "block_quality": self.block_quality, "jpeg_quality": self.jpeg_quality,
             "lens_sigma_px": round(self.lens_sigma_px, 3), "smoke": round(self.smoke, 3),
@@ -147,7 +149,8 @@ def _jigsaws_look(rng: np.random.Generator) -> Look:
     warm = rng.uniform(0.06, 0.10)
     low_res = bool(rng.random() < 0.5)
     return Look(
-        scene="jigsaws", surface="jigsaws_pad", pad_rgb=np.array([0.79, 0.775, 0.715]) * rng.uniform(0.97, 1.03) + rng.uniform(-0.006, 0.006, 3),
+        scene="jigsaws", surface="jigsaws_pad",
+        pad_rgb=np.array([0.79, 0.775, 0.715]) * rng.uniform(0.97, 1.03) + rng.uniform(-0.006, 0.006, 3),
         part_rgb=_parts(shaft.pop("shaft_rgb"), rng.uniform(0.45, 0.62)), **shaft,
         jaws=tuple(str(v) for v in rng.choice(JAW_KINDS, 2, p=[0.75, 0.25])),
         thread_rgb=np.array([0.04, 0.05, 0.05]) + rng.uniform(0.0, 0.04, 3),
@@ -174,7 +177,8 @@ def _tissue_look(rng: np.random.Generator) -> Look:
         jaws=tuple(str(v) for v in rng.choice(JAW_KINDS, 2, p=[0.5, 0.5])),
         thread_rgb=np.array([0.25, 0.18, 0.35]) * rng.uniform(0.4, 1.0),
         light_cam_xyz=np.array([rng.uniform(-0.01, 0.01), rng.uniform(-0.012, 0.012), -0.002]),
-        light_rgb=np.array([1.0, 0.97, 0.95]) + rng.uniform(-0.03, 0.03, 3), exposure=float(rng.uniform(1.3, 1.7)), auto_exposure=0.0,
+        light_rgb=np.array([1.0, 0.97, 0.95]) + rng.uniform(-0.03, 0.03, 3),
+        exposure=float(rng.uniform(1.3, 1.7)), auto_exposure=0.0,
         ambient=float(rng.uniform(0.12, 0.22)), noise_sigma=float(rng.uniform(0.006, 0.016)),
         jpeg_quality=int(rng.integers(60, 88)), block_quality=int(rng.integers(35, 75)) if rng.random() < 0.6 else 0,
         capture_scale=1.0, interlace=bool(rng.random() < 0.15), lens_sigma_px=float(rng.uniform(0.6, 1.6)),
@@ -195,7 +199,8 @@ def _boxtrainer_look(rng: np.random.Generator) -> Look:
         jaws=tuple(str(v) for v in rng.choice(JAW_KINDS, 2, p=[0.6, 0.4])),
         thread_rgb=rng.choice([[0.05, 0.05, 0.06], [0.2, 0.12, 0.3], [0.1, 0.25, 0.5]]).astype(float),
         light_cam_xyz=np.array([rng.uniform(-0.01, 0.01), rng.uniform(-0.03, 0.0), -0.003]),
-        light_rgb=np.array([0.97, 1.0, 1.04]) + rng.uniform(-0.04, 0.04, 3), exposure=float(rng.uniform(1.1, 1.4)), auto_exposure=0.0,
+        light_rgb=np.array([0.97, 1.0, 1.04]) + rng.uniform(-0.04, 0.04, 3),
+        exposure=float(rng.uniform(1.1, 1.4)), auto_exposure=0.0,
         ambient=float(rng.uniform(0.15, 0.28)), noise_sigma=float(rng.uniform(0.01, 0.025)),
         jpeg_quality=int(rng.integers(55, 85)), block_quality=int(rng.integers(30, 70)) if rng.random() < 0.7 else 0,
         capture_scale=0.5 if rng.random() < 0.3 else 1.0, interlace=False, lens_sigma_px=float(rng.uniform(0.8, 2.0)),

@@ -24,8 +24,8 @@ CSV_MAX_AGE_S = 3600.0
 
 # table shown -> (report table, columns shown)
 SHOWN: dict[str, tuple[str, list[str]]] = {
-    "videos": ("videos", ["video", "stratum", "split", "assigned", "frames", "labels", "to_do", "corrected",
-                          "accepted", "rejected", "absent", "done_pct"]),
+    "videos": ("videos", ["video", "stratum", "split", "assigned", "frames", "frames_done", "labels", "to_do",
+                          "corrected", "accepted", "rejected", "absent", "done_pct"]),
     "residents": ("residents", ["resident", "videos", "assigned_labels", "to_do", "corrected", "accepted",
                                 "rejected", "absent", "active_hours", "frames_per_hour"]),
     "throughput": ("throughput", ["user", "hour", "frames", "edits"]),
@@ -41,8 +41,9 @@ SHOWN: dict[str, tuple[str, list[str]]] = {
 def totals_markdown(report: dict[str, Any]) -> str:
     t = report["totals"]
     lines = [
-        f"**{t['done_pct']}% done** — {t['videos']} videos, {t['labels']} labels: {t['to_do']} to do, "
-        f"{t['corrected']} corrected, {t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
+        f"**{t['done_pct']}% done** — {t['videos']} videos, {t['frames_done']} / {t['frames']} frames done, "
+        f"{t['labels']} labels: {t['to_do']} to do ({t['corrected']} corrected, not yet accepted), "
+        f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
     ]
     q = report["quality"]["overall"]
     if q:
@@ -62,19 +63,17 @@ def totals_markdown(report: dict[str, Any]) -> str:
     return "\n\n".join(lines)
 
 
-def _frame(rows: list[dict], columns: list[str]):  # noqa: ANN202 - pandas.DataFrame
+def _frame(rows: list[dict], columns: list[str]):  # pandas.DataFrame
     import pandas as pd
 
     cols = columns or (list(rows[0]) if rows else [])
     return pd.DataFrame([[r.get(c) for c in cols] for r in rows], columns=cols)
 
 
-def _png_to_rgb(data: bytes):  # noqa: ANN202 - numpy array
-    import cv2
-    import numpy as np
+def _png_to_rgb(data: bytes) -> Any:
+    from labeltool.images import bytes_to_rgb
 
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return bytes_to_rgb(data)
 
 
 def _csv_dir() -> Path:
@@ -141,7 +140,7 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
     outputs = [totals, progress_img, throughput_img, corrections_img,
                *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
 
-    def refresh_dashboard(request: gr.Request):  # noqa: ANN202 - the annotation makes Gradio pass the request
+    def refresh_dashboard(request: gr.Request):  # the annotation makes Gradio pass the request
         return dashboard_outputs(store, request)
 
     triggers = [refresh.click] + ([tab.select] if tab is not None else [])

@@ -28,7 +28,7 @@ from datetime import datetime
 import numpy as np
 from sqlalchemy import select, update
 
-from labeltool.ingest.video import encode_jpeg
+from labeltool.images import bgr_to_jpeg
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.sample import SampleOptions, assign_videos, run_sample
 from labeltool.store import Store
@@ -36,7 +36,7 @@ from labeltool.store.labels import apply_proposal, get_label, save_label
 from labeltool.store.models import Frame, Revision, Run, Video
 from labeltool.store.users import add_user, get_user
 from labeltool.store.videos import insert_video
-from tests.sample.builders import H, W, VideoSpec, new_video, tool_mask
+from tests.sample.builders import H, VideoSpec, W, new_video, tool_mask
 
 PASSWORDS = {"ana": "ana-password", "ben": "ben-password", "lea": "lea-password"}
 DAY = datetime(2025, 3, 4)
@@ -74,7 +74,7 @@ def _save(s, video, index, tool, *, user, lane=0, action, status, mask=None, tip
 
 
 def build_review_store(store: Store) -> None:
-    jpeg = encode_jpeg(np.full((H, W, 3), 90, np.uint8))
+    jpeg = bgr_to_jpeg(np.full((H, W, 3), 90, np.uint8))
     specs = [("Suturing_B001", "B", "classical", 0.9), ("Suturing_D001", "D", "florence-sam2", 0.6),
              ("Suturing_C001", "C", "classical", 0.9)]
 

@@ -3,7 +3,6 @@ truth, mixed datasets, jaw shapes, clear errors."""
 
 from __future__ import annotations
 
-
 import cv2
 import numpy as np
 import pytest

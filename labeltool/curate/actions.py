@@ -24,15 +24,19 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from labeltool.curate.frames import (
+    FrameCache,
+    FrameView,
+    current_record,
+    current_records,
+    frame_with_video,
+    load_view,
+)
+from labeltool.curate.users import SessionUser, lane_for
 from labeltool.masks import empty_rle
-from labeltool.record import TOOLS, LabelRecord, LabelStatus
+from labeltool.record import HUMAN_SOURCE, NO_SOURCE, TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.store import Store, StoreError
 from labeltool.store.labels import EditConflict, save_label
-from labeltool.ui.auth import SessionUser
-from labeltool.ui.frameview import FrameCache, FrameView, current_record, current_records, frame_with_video, load_view
-from labeltool.ui.worklist import lane_for
-
-HUMAN = "human"
 
 
 class ActionError(StoreError):
@@ -53,12 +57,6 @@ class EditResult:
     changed: bool
     message: str
     warnings: list[str] = field(default_factory=list)
-
-
-def check_tool(tool: str) -> str:
-    if tool not in TOOLS:
-        raise ActionError(f"unknown tool {tool!r}; choose left or right")
-    return tool
 
 
 # -- one-label changes ----------------------------------------------------------------------
@@ -85,9 +83,9 @@ def _same(a: LabelRecord, b: LabelRecord) -> bool:
 def _human_edit(current: LabelRecord, **changes: Any) -> LabelRecord:
     """A person's correction: status corrected, source human, proposer remembered."""
     flags = dict(current.flags)
-    if current.source not in (HUMAN, "none") and "proposal_source" not in flags:
+    if current.source not in (HUMAN_SOURCE, NO_SOURCE) and "proposal_source" not in flags:
         flags["proposal_source"] = current.source
-    return current.with_changes(status=LabelStatus.CORRECTED, source=HUMAN, score=None, flags=flags, **changes)
+    return current.with_changes(status=LabelStatus.CORRECTED, source=HUMAN_SOURCE, score=None, flags=flags, **changes)
 
 
 def _write(
@@ -141,7 +139,7 @@ def save_mask(
     mask: np.ndarray, *, action: str = "edit",
 ) -> EditResult:
     """Replace one tool's mask (brush/eraser result or a refinement)."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ActionError(f"the mask must be a 2-D image, got shape {mask.shape}; reload the frame")
@@ -165,7 +163,7 @@ def set_tip(
     tip_xy: tuple[float, float] | None,
 ) -> EditResult:
     """Set (or clear, with ``None``) one tool's tip pixel."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     tip = None
     if tip_xy is not None:
         tip = (float(tip_xy[0]), float(tip_xy[1]))
@@ -174,7 +172,8 @@ def set_tip(
         if tip is not None:
             h, w = cur.size_hw
             if not (np.isfinite(tip[0]) and np.isfinite(tip[1]) and 0 <= tip[0] < w and 0 <= tip[1] < h):
-                raise ActionError(f"the click at ({tip[0]:.0f}, {tip[1]:.0f}) is outside the {w}x{h} frame; click inside the image")
+                raise ActionError(
+                    f"the click at ({tip[0]:.0f}, {tip[1]:.0f}) is outside the {w}x{h} frame; click inside the image")
         if cur.tip_xy == tip:
             return cur
         return _human_edit(cur, tip_xy=tip, visible=tip is not None or not cur.is_empty)
@@ -185,15 +184,15 @@ def set_tip(
 
 def mark_absent(store: Store, user: SessionUser, video_id: int, frame_index: int, tool: str, expected_version: int) -> EditResult:
     """The tool is not in the frame: empty mask, no tip, status absent."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
 
     def change(cur: LabelRecord) -> LabelRecord:
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
-        if cur.source not in (HUMAN, "none"):
+        if cur.source not in (HUMAN_SOURCE, NO_SOURCE):
             flags.setdefault("proposal_source", cur.source)
         return cur.with_changes(
             rle=empty_rle(cur.size_hw), tip_xy=None, visible=False, status=LabelStatus.ABSENT,
-            source=HUMAN, score=None, flags=flags,
+            source=HUMAN_SOURCE, score=None, flags=flags,
         )
 
     result = _write(store, user, video_id, frame_index, {tool: expected_version}, _one(tool, change), "absent")
@@ -206,7 +205,8 @@ def _decide(cur: LabelRecord, status: LabelStatus) -> LabelRecord:
         if cur.status is LabelStatus.ABSENT:
             return cur
         flags = {k: v for k, v in cur.flags.items() if k != "tip_outside_mask"}
-        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN, score=None, flags=flags)
+        return cur.with_changes(status=LabelStatus.ABSENT, tip_xy=None, visible=False, source=HUMAN_SOURCE,
+                                score=None, flags=flags)
     return cur.with_changes(status=status)
 
 
@@ -214,7 +214,7 @@ def set_status(
     store: Store, user: SessionUser, video_id: int, frame_index: int, tool: str, expected_version: int, status: str,
 ) -> EditResult:
     """Accept or reject one tool's label (accepting an empty mask records the tool as absent)."""
-    check_tool(tool)
+    check_tool(tool, ActionError)
     st = LabelStatus(status)
     if st not in (LabelStatus.ACCEPTED, LabelStatus.REJECTED):
         raise ActionError(f"status must be accepted or rejected, got {status!r}")
@@ -275,7 +275,7 @@ def refine_with_points(
     """Refine one tool's mask from positive (label 1) and negative (label 0) clicks."""
     from labeltool.refine import GrabCutRefiner, RefineError
 
-    check_tool(tool)
+    check_tool(tool, ActionError)
     view = load_view(store, user, video_id, frame_index)
     cur = view.labels[tool]
     if cur.version != int(expected_version):
@@ -289,4 +289,5 @@ def refine_with_points(
     except RefineError as exc:
         raise ActionError(str(exc)) from None
     result = save_mask(store, user, video_id, frame_index, tool, expected_version, mask, action="refine")
-    return EditResult(result.records, result.changed, result.message.replace("mask", f"mask refined ({refiner.name})", 1), result.warnings)
+    message = result.message.replace("mask", f"mask refined ({refiner.name})", 1)
+    return EditResult(result.records, result.changed, message, result.warnings)

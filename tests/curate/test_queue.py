@@ -4,27 +4,42 @@ from __future__ import annotations
 
 import pytest
 
-from labeltool.ui import actions
-from labeltool.ui.worklist import (
-    AccessDenied, FrameItem, frame_items, label_hardness, lane_for, next_unfinished, queue_order, visible_videos,
+from labeltool.curate import actions
+from labeltool.curate.queue import (
+    FrameItem,
+    frame_hardness,
+    frame_items,
+    next_unfinished,
+    queue_order,
+    visible_videos,
 )
+from labeltool.curate.users import AccessDenied, lane_for
+from labeltool.sample.strata import ProposalSignal, signals_to_frame_difficulty
 
 B, C, D = "Suturing_B001", "Suturing_C001", "Suturing_D001"
 
 
+def _sig(tool="left", score=None, **flags):
+    return ProposalSignal.from_flags(frame_index=0, tool=tool, score=score, flags=flags)
+
+
 @pytest.mark.parametrize(
-    "score, flags, expected",
+    "signals, selected, expected",
     [
-        (None, {}, 0.0),                              # nothing known: not hard
-        (0.9, {}, pytest.approx(0.1)),                # confident proposal
-        (0.9, {"iou_prev": 0.3}, pytest.approx(0.7)),  # mask jumped between frames
-        (0.9, {"tip_jump_px": 80.0}, 1.0),            # tip jumped far: capped at 1
-        (0.95, {"tool_missing": True}, 1.0),           # proposer lost the tool
-        (0.2, {"iou_prev": 0.9, "tip_jump_px": 4.0}, pytest.approx(0.8)),  # the worst signal wins
+        ([], None, 0.0),                                              # nothing known: not hard
+        ([_sig(score=0.9)], None, pytest.approx(0.05)),               # confident: mean(1 - 0.9, no tool missing)
+        ([_sig(score=0.9, iou_prev=0.3)], None, pytest.approx(0.8 / 3)),  # the mask jumped between frames
+        ([_sig(score=0.9, tip_jump_px=80.0)], None, pytest.approx(1.1 / 3)),  # a far tip jump counts 1 at most
+        ([_sig(score=0.95, tool_missing=True)], None, pytest.approx(0.525)),  # the proposer lost the tool
+        ([_sig(score=0.2, iou_prev=0.9, tip_jump_px=4.0), _sig("right", score=0.6)], None,
+         pytest.approx((0.6 + 0.1 + 0.2 + 0.0) / 4)),                # both tools: the means of each signal
+        ([_sig(score=0.9)], 0.7, pytest.approx(0.7)),                 # at least the sampler's selection difficulty
     ],
 )
-def test_label_hardness(score, flags, expected):
-    assert label_hardness(score, flags) == expected
+def test_frame_hardness_is_the_samplers_frame_difficulty(signals, selected, expected):
+    assert frame_hardness(signals, selected) == expected
+    if signals:  # one formula: the sampler ranks frames with the very same numbers
+        assert frame_hardness(signals) == pytest.approx(signals_to_frame_difficulty(signals)[0])
 
 
 def _item(index, selected=False, hard=0.0, left=None, right=None):
@@ -47,7 +62,7 @@ def test_residents_see_their_assignments_sampled_first(ui_store, users):
     remy = ui_store.read(lambda s: visible_videos(s, users["remy"]))
     assert [(v.name, v.lane) for v in remy] == [(B, 1), (D, 0)]
     for name in ("eve", "leo"):
-        assert [v.name for v in ui_store.read(lambda s: visible_videos(s, users[name]))] == [C, B, D]
+        assert [v.name for v in ui_store.read(lambda s, u=users[name]: visible_videos(s, u))] == [C, B, D]
 
 
 def test_lane_for_refuses_unassigned_residents_and_unknown_videos(ui_store, users, videos):
