@@ -13,7 +13,7 @@ from labeltool.learn.checkpoint import checkpoint_bytes
 from labeltool.learn.net import NetConfig, ToolNet
 from labeltool.store.models import Model
 from labeltool.store.models_registry import register_model
-from tests.reliability.conftest import store_snapshot
+from tests.reliability.snapshots import store_snapshot
 
 
 def _register(store, blob: bytes, *, name: str, kind: str = "learned", size_wh=(640, 480)) -> None:

@@ -15,7 +15,7 @@ import threading
 import time
 
 from labeltool.store.models_registry import list_models
-from tests.reliability.conftest import store_snapshot
+from tests.reliability.snapshots import store_snapshot
 
 STEP = re.compile(r"train learned:\s+\d+%\|[^|]*\|\s*(\d+)/")
 
