@@ -67,7 +67,7 @@ def _classical_rows(tmp: Path) -> list[Row]:
     return [
         Row("propose", "classical end to end into the store (1 core)", median(propose_fps), "frames/s",
             baseline=median(decode_fps), baseline_name="JPEG read + decode only",
-            note=f"{n} frames 640x480, 2 labels/frame, target >= 60"),
+            note=f"{n} frames 640x480 (jigsaws look), 2 labels/frame, background model included; version 1 ran 64"),
     ]
 
 

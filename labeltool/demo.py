@@ -1,7 +1,8 @@
 """``make demo``: the main job on the embedded defaults.
 
-Generates a small synthetic JIGSAWS dataset, ingests it into a SQLite file, runs the
-weight-free ``classical`` proposer, samples videos for annotation, assigns them to demo
+Generates a small synthetic JIGSAWS dataset in the JIGSAWS look (``--scene jigsaws``: a cream
+pad on a dark cluttered bench, black shafts; docs/synth.md), ingests it into a SQLite file,
+runs the weight-free ``classical`` proposer, samples videos for annotation, assigns them to demo
 residents and starts the UI. Every step is idempotent, so running it again reuses what is
 there (proposals resume, sampling and assignment are done once).
 """
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> None:
     url = f"sqlite:///{(args.dir / 'labeltool.db').resolve()}"
     db = ["--db", url]
     if not (data / "Suturing" / "meta_file_Suturing.txt").is_file():
-        run_step(["synth", str(data), "--videos", str(args.videos), "--seed", "0"])
+        run_step(["synth", str(data), "--videos", str(args.videos), "--seed", "0", "--scene", "jigsaws"])
     run_step([*db, "ingest", str(data)])
     store = Store.open(url)
     ensure_users(store)

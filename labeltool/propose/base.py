@@ -5,6 +5,12 @@ into ``{tool: LabelRecord}`` for both tools of every frame. It may keep temporal
 (previous masks) between frames of one video; :meth:`Proposer.start_video` resets it and,
 when a run resumes part-way, hands over the labels of the frame before the resume point.
 
+A proposer that models what is static in a video (a bench-top camera does not move) sets
+:attr:`Proposer.video_sample_size`: before the first frame of each video the runner calls
+:meth:`Proposer.prepare_video` with that many stored frames spread evenly over the *whole*
+video (:func:`sample_indices`), whichever frames this run still has to do, so a resumed run
+or another worker sees the same model and gives the same output.
+
 The per-frame flags the sampler reads are filled in here, the same way for every proposer
 (:func:`temporal_flags`): ``tool_missing``, ``iou_prev`` and ``tip_jump_px``.
 """
@@ -47,6 +53,17 @@ class ToolResult:
     @property
     def missing(self) -> bool:
         return self.mask is None or not self.mask.any()
+
+
+def sample_indices(frame_count: int, size: int) -> list[int]:
+    """``size`` frame indices spread evenly over ``0..frame_count-1`` (all when fewer)."""
+    if frame_count <= 0 or size <= 0:
+        return []
+    if frame_count <= size:
+        return list(range(frame_count))
+    if size == 1:
+        return [0]
+    return sorted({int(round(i * (frame_count - 1) / (size - 1))) for i in range(size)})
 
 
 def batched(frames: Frames, size: int) -> Iterator[list[tuple[int, np.ndarray]]]:
@@ -111,6 +128,7 @@ class Proposer(ABC):
 
     name: ClassVar[str] = ""
     version: ClassVar[int] = 1
+    video_sample_size: ClassVar[int] = 0  # frames of each video handed to prepare_video (0: none)
 
     def __init__(self, **options: Any) -> None:
         self.options = options
@@ -139,6 +157,10 @@ class Proposer(ABC):
         return {"version": self.version, **{k: v for k, v in sorted(self.options.items()) if _jsonable(v)}}
 
     # -- per video ------------------------------------------------------------------------
+    def prepare_video(self, video: VideoInfo, sample: list[tuple[int, np.ndarray]]) -> None:
+        """Look at ``sample`` (``(index, rgb)`` spread over the whole video) before its frames
+        are fed; called once per video when :attr:`video_sample_size` is set."""
+
     def start_video(self, video: VideoInfo, previous: FrameLabels | None = None) -> None:
         """Reset temporal state; ``previous`` = labels of the frame before the first one fed."""
         self.video = video

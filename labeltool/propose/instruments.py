@@ -1,10 +1,11 @@
 """Shaft geometry and left/right assignment for the ``classical`` proposer (pure).
 
 From per-pixel tool evidence (:func:`labeltool.propose.classical.tool_evidence`) to one
-mask per tool: candidate regions that enter from the frame border or are tracked from the
-previous frame, thin branches pruned to the jaws (the needle wire and thread cut off), and
-regions split or assigned to the left and right tool. The rules are described in the
-``classical`` module's docstring; every length here is in working-resolution pixels.
+mask per tool: candidate regions that enter through the entry edge (the frame border inside
+the field of view, and the rim of the field) or are tracked from the previous frame, thin
+branches pruned to the jaws (the needle wire and thread cut off), and regions split or
+assigned to the left and right tool. The rules are described in the ``classical`` module's
+docstring; every length here is in working-resolution pixels.
 """
 
 from __future__ import annotations
@@ -67,11 +68,10 @@ def _max_radius(mask: np.ndarray) -> float:
 def tool_components(
     evidence: Evidence, previous: dict[str, np.ndarray | None], p: ClassicalParams
 ) -> list[Region]:
-    """Candidate tool regions: large, and entering from the border or tracked."""
-    h, w = evidence.tool.shape
+    """Candidate tool regions: large, and entering through the entry edge or tracked."""
     n, lab, stats, _ = cv2.connectedComponentsWithStats(evidence.tool, connectivity=8)
-    x, y, bw, bh, area = stats.T
-    on_border = (x <= 1) | (y <= 1) | (x + bw >= w - 1) | (y + bh >= h - 1)
+    area = stats[:, cv2.CC_STAT_AREA]
+    on_border = np.bincount(lab[evidence.edge], minlength=n) > 0
     big = area >= p.min_area_px
     keep = big & on_border
     prev = [m for m in previous.values() if m is not None]
@@ -82,9 +82,10 @@ def tool_components(
     keep[0] = False
     regions, radii = [], []
     for i in np.nonzero(keep)[0]:
-        x0, y0 = int(x[i]), int(y[i])
-        sub = lab[y0:y0 + bh[i], x0:x0 + bw[i]] == i
-        sub = _fill_holes(sub, p.hole_max_px)
+        full = _with_attachments(lab, i, keep, area, p)
+        ys, xs = np.nonzero(full)
+        x0, y0, x1, y1 = int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
+        sub = _fill_holes(full[y0:y1, x0:x1], p.hole_max_px)
         regions.append(Region(mask=sub, y0=y0, x0=x0, on_border=bool(on_border[i])))
         radii.append(_max_radius(sub))
     # A tracked piece away from the border must be as thick as a shaft (not a dropped needle).
@@ -100,6 +101,26 @@ def tool_components(
         if int(reg.mask.sum()) >= p.min_area_px:
             out.append(reg)
     return out
+
+
+def _with_attachments(lab: np.ndarray, i: int, keep: np.ndarray, area: np.ndarray, p: ClassicalParams) -> np.ndarray:
+    """Component ``i`` plus the unselected pieces within ``attach_px`` of it, bridged.
+
+    A silver wrist and jaws often show as a piece of their own, cut from the black shaft by
+    a gap where the clevis matches the background; they hang off the shaft's end.
+    """
+    full = lab == i
+    if p.attach_px <= 0:
+        return full
+    k = ellipse(2 * p.attach_px + 1)
+    near = cv2.dilate(full.astype(np.uint8), k) > 0
+    others = np.unique(lab[near & ~full])
+    others = [j for j in others if j and not keep[j] and area[j] >= max(4, p.min_area_px // 20)]
+    if not others:
+        return full
+    merged = full | np.isin(lab, others)
+    bridged = cv2.morphologyEx(merged.astype(np.uint8), cv2.MORPH_CLOSE, k) > 0
+    return merged | (bridged & near)
 
 
 def _prune_thin(reg: Region, radius: float, p: ClassicalParams, evidence: Evidence) -> np.ndarray:
@@ -123,7 +144,7 @@ def _prune_thin(reg: Region, radius: float, p: ClassicalParams, evidence: Eviden
         d2 = max(p.open_px, int(round(2.0 * p.wire_frac * jaw_r)) | 1)
         jaws = cv2.morphologyEx(thin, cv2.MORPH_OPEN, ellipse(d2))
         if p.line_frac > 0 and body.any():
-            axis = _wrist_axis(body, reg, evidence.tool.shape, radius)
+            axis = _wrist_axis(body, reg, evidence.edge, radius)
             length = max(3, int(round(p.line_frac * radius)))
             along = cv2.morphologyEx(thin, cv2.MORPH_OPEN, _line_kernel(axis, length))
             jaws = jaws & along
@@ -146,7 +167,7 @@ def _line_kernel(axis_xy: np.ndarray, length: int) -> np.ndarray:
     return kernel
 
 
-def _wrist_axis(body: np.ndarray, reg: Region, size_hw: tuple[int, int], radius: float) -> np.ndarray:
+def _wrist_axis(body: np.ndarray, reg: Region, edge: np.ndarray, radius: float) -> np.ndarray:
     """Unit xy direction of the body's distal part (the clevis); the sign is arbitrary.
 
     The distal end is the one away from where the region enters the frame (for a tracked
@@ -154,7 +175,7 @@ def _wrist_axis(body: np.ndarray, reg: Region, size_hw: tuple[int, int], radius:
     """
     ys, xs = np.nonzero(body)
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
-    contacts = _border_contacts(reg.full(size_hw))
+    contacts = border_contacts(reg.full(edge.shape), edge)
     entry = contacts.mean(0) - (reg.x0, reg.y0) + 2.0 if len(contacts) else pts.min(0)  # crop coords, 2 px pad
     axis = major_axis(pts)
     along = (pts - entry) @ axis
@@ -164,13 +185,9 @@ def _wrist_axis(body: np.ndarray, reg: Region, size_hw: tuple[int, int], radius:
     return major_axis(distal) if len(distal) >= 3 else axis
 
 
-def _border_contacts(mask: np.ndarray) -> np.ndarray:
-    """``(N, 2)`` xy of a full-frame mask's pixels on the frame border."""
-    h, w = mask.shape
-    top, bottom = np.nonzero(mask[0])[0], np.nonzero(mask[-1])[0]
-    left, right = np.nonzero(mask[:, 0])[0], np.nonzero(mask[:, -1])[0]
-    xs = np.concatenate([top, bottom, np.zeros(len(left)), np.full(len(right), w - 1)])
-    ys = np.concatenate([np.zeros(len(top)), np.full(len(bottom), h - 1), left, right])
+def border_contacts(mask: np.ndarray, edge: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` xy of a full-frame mask's pixels on the entry edge (``edge``, same shape)."""
+    ys, xs = np.nonzero(mask & edge)
     return np.stack([xs, ys], axis=1).astype(np.float64)
 
 
@@ -218,10 +235,11 @@ def _split_by_previous(reg: Region, previous: dict[str, np.ndarray | None], min_
 
 
 def assign_tools(
-    regions: list[Region], previous: dict[str, np.ndarray | None], size_wh: tuple[int, int], p: ClassicalParams
+    regions: list[Region], previous: dict[str, np.ndarray | None], edge: np.ndarray, p: ClassicalParams
 ) -> tuple[dict[str, np.ndarray | None], dict[str, Any]]:
-    """Left/right masks from candidate regions (see the module docstring)."""
-    w, h = size_wh
+    """Left/right masks from candidate regions (see the module docstring); ``edge`` is the
+    ``(h, w)`` entry edge."""
+    h, w = edge.shape
     notes: dict[str, Any] = {}
     out: dict[str, np.ndarray | None] = {t: None for t in TOOLS}
 
@@ -236,17 +254,18 @@ def assign_tools(
                 put(tool, Region(part, reg.y0, reg.x0, reg.on_border).full((h, w)))
             continue
         full = reg.full((h, w))
-        contacts = _border_contacts(full)
+        contacts = border_contacts(full, edge)
         split = _split_crossing(full, contacts, p.split_gap_px * w / 640.0) if reg.on_border else None
         if split:
             notes["split_crossing"] = True
         for piece in split or [full]:
+            pts = border_contacts(piece, edge) if split else contacts
             overlaps = {t: int(np.count_nonzero(piece & m)) for t, m in previous.items() if m is not None}
-            if overlaps and max(overlaps.values()) > 0:
+            if len(pts):  # an instrument's entry stays on its own side (its port is fixed)
+                tool = "left" if pts[:, 0].mean() < w / 2 else "right"
+            elif overlaps and max(overlaps.values()) > 0:
                 tool = max(overlaps, key=overlaps.get)
             else:
-                pts = _border_contacts(piece) if split else contacts
-                cx = pts[:, 0].mean() if len(pts) else reg.x0 + np.nonzero(reg.mask)[1].mean()
-                tool = "left" if cx < w / 2 else "right"
+                tool = "left" if reg.x0 + np.nonzero(reg.mask)[1].mean() < w / 2 else "right"
             put(tool, piece)
     return out, notes

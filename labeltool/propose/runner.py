@@ -30,7 +30,7 @@ from sqlalchemy import func, select, text, update
 from sqlalchemy.orm import Session
 
 from labeltool import __version__
-from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
+from labeltool.propose.base import FrameLabels, Proposer, VideoInfo, sample_indices
 from labeltool.record import LabelRecord
 from labeltool.store import Store, claims
 from labeltool.store.labels import apply_proposal
@@ -162,6 +162,16 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
             yield ids[fid], decode_jpeg_rgb(blobs[fid])
 
 
+def video_sample(store: Store, video_id: int, frame_count: int, size: int) -> list[tuple[int, np.ndarray]]:
+    """``(index, rgb)`` of ``size`` stored frames spread over the whole video (decoded outside
+    the read transaction)."""
+    wanted = sample_indices(frame_count, size)
+    rows = store.read(lambda s: s.execute(
+        select(Frame.index, FrameImage.jpeg).join(FrameImage, FrameImage.frame_id == Frame.id)
+        .where(Frame.video_id == video_id, Frame.index.in_(wanted)).order_by(Frame.index)).all())
+    return [(int(index), decode_jpeg_rgb(jpeg)) for index, jpeg in rows]
+
+
 def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) -> list[str]:
     def _tx(session: Session) -> list[str]:
         results = [apply_proposal(session, rec, frame_id=frame_id, run_id=run_id) for rec in labels.values()]
@@ -214,6 +224,8 @@ def run_proposer(
             todo = store.read(lambda s: frames_to_do(s, run_id, video.id))
             info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
                              fps=video.stored_fps, frame_count=video.frame_count)
+            if proposer.video_sample_size and todo:
+                proposer.prepare_video(info, video_sample(store, video.id, video.frame_count, proposer.video_sample_size))
             for block in _contiguous(todo):
                 if max_frames is not None and summary.frames_done >= max_frames:
                     break

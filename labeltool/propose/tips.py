@@ -10,8 +10,10 @@ image's top-left corner (smallest ``x + y``), "bottom-right" as the largest ``x 
 ``front`` (the default) follows the instrument instead of the image axes:
 
 1. **Entry**: where the mask touches the frame border (the shaft comes in through it);
-   the mean of those border pixels. A mask that touches no border enters from the
-   tool's own side (left tool: top-left corner, right tool: top-right corner).
+   the mean of those border pixels. When the field of view is smaller than the frame
+   (letterbox bars, a circular field), ``edge`` marks where tools enter instead. A mask
+   that touches neither enters from the tool's own side (left tool: top-left corner,
+   right tool: top-right corner).
 2. **Body and wrist**: the *body* is the mask opened with a disk of ``body_frac`` of its
    widest radius (the shaft and clevis without jaws or wire). Its principal axis, pointed
    away from the entry, is the shaft axis; the principal axis of the body's last
@@ -36,7 +38,7 @@ Tip = tuple[float, float]
 REFERENCE_WIDTH = 640.0
 
 
-def paper_tip(mask: np.ndarray, tool: str) -> Tip | None:
+def paper_tip(mask: np.ndarray, tool: str, edge: np.ndarray | None = None) -> Tip | None:
     """Right tool: pixel with the smallest ``x + y``; left tool: the largest."""
     ys, xs = _nonzero(mask)
     if xs.size == 0:
@@ -46,9 +48,18 @@ def paper_tip(mask: np.ndarray, tool: str) -> Tip | None:
     return (float(xs[i]), float(ys[i]))
 
 
-def entry_xy(mask: np.ndarray, tool: str) -> np.ndarray:
-    """Mean of the mask's border pixels; the tool's top corner if it touches no border."""
+def entry_xy(mask: np.ndarray, tool: str, edge: np.ndarray | None = None) -> np.ndarray:
+    """Mean of the mask's border pixels (with ``edge``, an ``(H, W)`` bool entry edge: of its
+    widest stretch of pixels on the edge); the tool's top corner if it touches neither."""
     h, w = mask.shape
+    if edge is not None:
+        import cv2
+
+        touch = (mask & edge).astype(np.uint8)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(touch, connectivity=8)
+        if n > 1:  # the widest contact: thread or a needle touching the edge elsewhere is not the entry
+            ys, xs = np.nonzero(lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])))
+            return np.array([xs.mean(), ys.mean()], dtype=np.float64)
     top, bottom = np.nonzero(mask[0])[0], np.nonzero(mask[-1])[0]
     left, right = np.nonzero(mask[:, 0])[0], np.nonzero(mask[:, -1])[0]
     px = np.concatenate([top, bottom, np.zeros(len(left)), np.full(len(right), w - 1.0)])
@@ -87,6 +98,8 @@ def front_tip(
     notch_px: float = 4.0,
     prong_tol_px: float = 35.0,
     min_gap_px: float = 4.0,
+    max_reach: float | None = 3.5,
+    edge: np.ndarray | None = None,
 ) -> Tip | None:
     """The default rule (see the module docstring)."""
     ys, xs = _nonzero(mask)
@@ -96,7 +109,7 @@ def front_tip(
     if xs.size < 3:
         return (float(pts[:, 0].mean()), float(pts[:, 1].mean()))
     scale = mask.shape[1] / REFERENCE_WIDTH
-    entry = entry_xy(mask, tool)
+    entry = entry_xy(mask, tool, edge)
     body = _body(mask, ys, xs, body_frac)
     axis = major_axis(body if len(body) >= 3 else pts)
     if (pts.mean(0) - entry) @ axis < 0:
@@ -111,6 +124,13 @@ def front_tip(
     a = (pts - entry) @ wrist
     b = (pts - entry) @ normal
     cand = pts
+    if max_reach is not None:  # jaws reach a few shaft radii past the clevis; thread or wire beyond is not the tip
+        shaft, r_max = _body(mask, ys, xs, 0.6, with_radius=True)
+        if len(shaft) >= 3:
+            limit = float(((shaft - entry) @ wrist).max()) + max_reach * r_max
+            inside = a <= limit
+            if inside.sum() >= 3:
+                a, b, cand = a[inside], b[inside], cand[inside]
     near_front = a > a.max() - front_px * scale
     a, b, cand = a[near_front], b[near_front], cand[near_front]
     bins = np.floor(b).astype(np.int64)
@@ -127,8 +147,9 @@ def front_tip(
     return (float(near[:, 0].mean()), float(near[:, 1].mean()))
 
 
-def _body(mask: np.ndarray, ys: np.ndarray, xs: np.ndarray, body_frac: float) -> np.ndarray:
-    """The mask without its thin parts (jaws, wire) as ``(N, 2)`` xy points."""
+def _body(mask: np.ndarray, ys: np.ndarray, xs: np.ndarray, body_frac: float, with_radius: bool = False):  # noqa: ANN202
+    """The mask without its thin parts (jaws, wire) as ``(N, 2)`` xy points (and the widest
+    radius with ``with_radius``)."""
     import cv2
 
     y0, x0 = int(ys.min()), int(xs.min())
@@ -140,7 +161,8 @@ def _body(mask: np.ndarray, ys: np.ndarray, xs: np.ndarray, body_frac: float) ->
     if not body.any():
         body = sub
     by, bx = np.nonzero(body)
-    return np.stack([bx + x0 - 1, by + y0 - 1], axis=1).astype(np.float64)
+    pts = np.stack([bx + x0 - 1, by + y0 - 1], axis=1).astype(np.float64)
+    return (pts, r_max) if with_radius else pts
 
 
 def _second_prong(front: np.ndarray, notch: float, tol: float, min_gap: int) -> int | None:
@@ -165,10 +187,12 @@ TIP_RULES: dict[str, Callable[..., Tip | None]] = {"front": front_tip, "paper": 
 DEFAULT_TIP_RULE = "front"
 
 
-def mask_to_tip_xy(mask: np.ndarray, tool: str, rule: str = DEFAULT_TIP_RULE) -> Tip | None:
-    """Tip of ``tool`` from its mask by the named rule (``front`` or ``paper``)."""
+def mask_to_tip_xy(mask: np.ndarray, tool: str, rule: str = DEFAULT_TIP_RULE,
+                   edge: np.ndarray | None = None) -> Tip | None:
+    """Tip of ``tool`` from its mask by the named rule (``front`` or ``paper``); ``edge``
+    (``(H, W)`` bool) is where tools enter when the field of view is not the whole frame."""
     try:
         fn = TIP_RULES[rule]
     except KeyError:
         raise ValueError(f"unknown tip rule {rule!r}; choose one of {', '.join(TIP_RULES)}") from None
-    return fn(mask, tool)
+    return fn(mask, tool, edge=edge)
