@@ -9,6 +9,9 @@ Two locks on every door:
    API call without a valid session, and each callback re-checks the user with
    :func:`labeltool.ui.auth.require_user`.
 
+Behind them :class:`labeltool.ui.limits.RequestLimits` refuses the upload routes (the page takes
+no files) and any request body over 1 MiB.
+
 FastAPI is imported at module level because it reads the route functions' annotations.
 No outbound network: analytics are off, no share link, no server-side rendering (no Node),
 no web fonts or CDN assets on the page.
@@ -29,6 +32,7 @@ from labeltool.store import Store
 from labeltool.store.faults import storage_fault
 from labeltool.ui.auth import GATE_RECHECK_S, SESSION_COOKIE, token_from_request
 from labeltool.ui.handlers import UiConfig
+from labeltool.ui.limits import MAX_BODY_BYTES, RequestLimits
 
 PUBLIC_PATHS = frozenset({"/login", "/logout", "/favicon.ico"})
 FAVICON_SVG = (
@@ -166,8 +170,9 @@ def create_app(store: Store, config: UiConfig | None = None) -> Any:
     gr.mount_gradio_app(
         app, blocks, path="/", auth_dependency=auth_dependency, footer_links=[], ssr_mode=False,
         run_history=False, mcp_server=False, pwa=False, enable_monitoring=False, show_error=True,
-        **assets,
+        max_file_size=MAX_BODY_BYTES, **assets,
     )
+    app.add_middleware(RequestLimits)  # inside the gate: no uploads, bodies capped (ui/limits.py)
     app.add_middleware(SessionGate, store=store)
     return app
 
