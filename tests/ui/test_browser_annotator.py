@@ -280,3 +280,52 @@ def test_difficult_and_occluded_are_saved_from_the_keys_and_exported(live, page_
     coco = json.loads((result.out / "annotations" / "instances_train.json").read_text())
     (ann,) = [a for a in coco["annotations"] if a["tool"] == "left"]
     assert ann["occluded"] is True and ann["keypoints"][2] == (1 if left.tip_xy else 0)
+
+
+def _confidences(store: Store, frames: range) -> dict[int, float | None]:
+    return {i: label_at(store, C, i, "left").flags.get("propagation_confidence") for i in frames}
+
+
+def test_propagation_shows_a_confidence_per_frame_and_stops_early_below_the_threshold(live, page_for):
+    from labeltool.curate.timeline import PROPAGATED
+
+    _, store = live
+    page = page_for("rita")
+    choose_video(page, C)
+    jump(page, 14)
+    page.fill("#lt-prop-n input", "5")
+    page.fill("#lt-prop-min input", "0")
+    page.click("#lt-propagate")
+    text = wait_status(page, r"propagated to 5 frames \(dis-optical-flow.*lowest confidence")
+    conf = _confidences(store, range(15, 20))
+    assert all(c is not None and 0.0 <= c <= 1.0 for c in conf.values()), conf
+    lowest = float(text.split("lowest confidence ")[1][:4])
+    assert lowest == pytest.approx(min(conf.values()), abs=0.006)
+    page.wait_for_function(  # the timeline marks the propagated frames once the queue refresh lands
+        "() => { const c = document.querySelector('#lt-timeline-data .lt-tl-data').dataset.cells;"
+        " return [15, 16, 17, 18, 19].every(f => parseInt(c[f * 4 + 3], 16) & 8); }", timeout=20_000)
+    strip = decode(cells(page))
+    assert all(strip[i].marks & PROPAGATED for i in range(15, 20))
+    assert not strip[14].marks & PROPAGATED
+
+    # a threshold between the first and the last frame's confidence: the run stops where it falls below
+    values = [conf[i] for i in range(15, 20)]
+    threshold = round((values[0] + values[-1]) / 2, 4) if values[0] - values[-1] > 1e-3 else min(1.0, values[0] + 1e-3)
+    stop = next(i for i in range(15, 20) if conf[i] < threshold)
+    page.fill("#lt-prop-min input", str(threshold))
+    page.click("#lt-propagate")
+    text = wait_status(page, rf"stopped at frame {stop}: confidence")
+    assert "below" in text and "drift" in text
+    rendered(page)
+    shot(page, "24_propagation_stopped")
+    runs = store.read(lambda s: _last_propagate_params(s))
+    assert runs["stopped"] == "low confidence" and runs["min_confidence"] == pytest.approx(threshold)
+
+
+def _last_propagate_params(session) -> dict:
+    from sqlalchemy import select
+
+    from labeltool.store.models import Run
+
+    run = session.scalars(select(Run).where(Run.proposer == "propagate").order_by(Run.id.desc())).first()
+    return dict(run.params)

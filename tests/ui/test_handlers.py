@@ -214,3 +214,21 @@ def test_difficult_and_occluded_toggle_from_the_page_and_show_in_the_header(ui_s
     assert _stored(ui_store, vid, 12, "left").occluded and _stored(ui_store, vid, 12, "left").flags["difficult"]
     easy = handlers.on_difficult(hidden.view, "left", None, req)
     assert "frame not difficult" in easy.status and "lt-frame-difficult" not in easy.header
+
+
+def test_cancel_stops_the_pages_running_propagation_and_keeps_what_it_computed(ui_store, handlers, videos):
+    import threading
+
+    req = _req(ui_store, "eve")
+    state = handlers._open(req, videos[B], 0, "left", None).view
+    assert "no propagation is running" in handlers.on_cancel_propagation(req).status
+    answers: list = []
+    run = threading.Thread(target=lambda: answers.append(handlers.on_propagate(state, "left", None, 29, 0, req)))
+    run.start()
+    said = ""
+    while run.is_alive() and "cancelling" not in said:  # the page's Cancel, as soon as the run is registered
+        said = handlers.on_cancel_propagation(req).status
+    run.join(timeout=120)
+    assert "cancelling the propagation" in said
+    assert "cancelled" in answers[0].status and "stopped at frame" in answers[0].status, answers[0].status
+    assert "no propagation is running" in handlers.on_cancel_propagation(req).status
