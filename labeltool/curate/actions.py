@@ -32,7 +32,7 @@ from labeltool.curate.frames import (
     frame_with_video,
     load_view,
 )
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.users import SessionUser, frame_lane, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import HUMAN_SOURCE, NO_SOURCE, OCCLUDED, TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.store import Store, StoreError
@@ -117,6 +117,7 @@ def _write(
     def _tx(session: Session) -> EditResult:
         lane = lane_for(session, user, video_id)
         frame = frame_with_video(session, video_id, int(frame_index))
+        lane = frame_lane(session, user, frame.id, lane)
         current = current_records(session, frame, lane)
         for tool, version in expected.items():
             if current[tool].version != int(version):

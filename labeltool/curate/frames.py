@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.users import SessionUser, frame_lane, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
@@ -151,12 +151,13 @@ def load_view(
     def _read(session: Session) -> FrameView:
         lane = lane_for(session, user, video_id)
         frame = frame_with_video(session, video_id, int(frame_index))
+        labels = current_records(session, frame, frame_lane(session, user, frame.id, lane))
         video = frame.video
         rgb = frames.get(session, frame.id) if frames is not None else frame_rgb(session, frame.id)
         return FrameView(
             video_id=video.id, video_name=video.name, frame_id=frame.id, frame_index=frame.index,
             frame_count=video.frame_count, timestamp_s=frame.timestamp_s, source_index=frame.source_index,
-            lane=lane, meta=video_meta(video), rgb=rgb, labels=current_records(session, frame, lane),
+            lane=lane, meta=video_meta(video), rgb=rgb, labels=labels,
         )
 
     return store.read(_read)

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 from sqlalchemy.orm import Session
 
 from labeltool.curate.actions import ActionError, EditResult, check_versions, current_record
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.users import SessionUser, frame_lane, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
@@ -87,6 +87,7 @@ def _step(
     def _tx(session: Session) -> EditResult:
         lane = lane_for(session, user, video_id)
         frame = get_frame(session, video_id, int(frame_index))
+        lane = frame_lane(session, user, frame.id, lane)
         stacks: dict[str, Stacks] = {}
         for tool in TOOLS:
             row = get_label_row(session, frame.id, tool, lane)

@@ -29,7 +29,7 @@ from sqlalchemy.orm import Session
 
 import labeltool
 from labeltool.curate.actions import ActionError, current_record
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.users import SessionUser, frame_lane, lane_for
 from labeltool.masks import mask_iou
 from labeltool.record import TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.refine.propagate import (
@@ -88,6 +88,7 @@ class PropagateResult:
 @dataclass
 class _Inputs:
     lane: int
+    lanes: list[int]  # per frame: the lane, or a resident's gold lane on a gold frame (curate.users.frame_lane)
     source: dict[str, LabelRecord]
     frames: list[Frame]
     rgbs: list[np.ndarray]
@@ -99,14 +100,15 @@ def _read(store: Store, user: SessionUser, video_id: int, frame_index: int, n_fr
         lane = lane_for(session, user, video_id)
         frame = get_frame(session, video_id, int(frame_index))
         frames = frames_between(session, video_id, frame.index, frame.index + n_frames)
-        source = {t: current_record(session, frame, t, lane) for t in TOOLS}
+        lanes = [frame_lane(session, user, f.id, lane) for f in frames]
+        source = {t: current_record(session, frame, t, lanes[0]) for t in TOOLS}
         human: dict[int, dict[str, LabelRecord]] = {}
         for i, fr in enumerate(frames[1:], start=1):
             for t in TOOLS:
-                rec = current_record(session, fr, t, lane)
+                rec = current_record(session, fr, t, lanes[i])
                 if rec.version and rec.status.is_human:
                     human.setdefault(i, {})[t] = rec
-        return _Inputs(lane, source, frames, [frame_rgb(session, f.id) for f in frames], human)
+        return _Inputs(lane, lanes, source, frames, [frame_rgb(session, f.id) for f in frames], human)
 
     return store.read(_tx)
 
@@ -172,7 +174,7 @@ def propagate(
                        "propagate_method": method, "iou_prev": round(mask_iou(prev, mask), 4),
                        "propagation_confidence": round(confidences[fr.index], 4)},
             )
-            outcomes[fr.index] = apply_proposal(session, record, frame_id=fr.id, run_id=run.id, lane=inp.lane)
+            outcomes[fr.index] = apply_proposal(session, record, frame_id=fr.id, run_id=run.id, lane=inp.lanes[i])
             prev = mask
         set_frames_done(session, run.id, len(outcomes))
         stopped = frames[track.stop_index].index if track.stop_index is not None else None

@@ -22,11 +22,12 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from labeltool.curate import service
-from labeltool.curate.users import SessionUser
+from labeltool.curate.users import SCORED_ROLES, SessionUser, gold_lane, lane_for
 from labeltool.record import DIFFICULT, OCCLUDED, TOOLS, LabelStatus, frame_done
 from labeltool.sample.service import picked_video_ids
 from labeltool.sample.strata import ProposalSignal, frame_difficulty
 from labeltool.store import assignments
+from labeltool.store.gold import gold_frame_ids
 from labeltool.store.videos import list_videos
 
 
@@ -84,7 +85,7 @@ def visible_videos(session: Session, user: SessionUser) -> list[VideoItem]:
     picked = picked_video_ids(session)
     items = [
         VideoItem(video_id=v.id, name=v.name, lane=lane, picked=v.id in picked, frames=v.frame_count,
-                  done=service.done_frame_count(session, v.id, lane))
+                  done=_done_count(session, user, v.id, lane))
         for v, lane in videos
     ]
     return sorted(items, key=lambda it: (not it.picked, it.name))
@@ -128,6 +129,24 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         )
         for frame_id, index in frames
     ]
+
+
+def frame_items_for(session: Session, user: SessionUser, video_id: int) -> list[FrameItem]:
+    """:func:`frame_items` as ``user`` sees them (access checked): in their lane, and, for a resident,
+    gold frames in their own gold lane (:func:`labeltool.curate.users.frame_lane`), unmarked."""
+    lane = lane_for(session, user, video_id)
+    items = frame_items(session, video_id, lane)
+    gold = gold_frame_ids(session, video_id) if user.role in SCORED_ROLES else set()
+    if not gold:
+        return items
+    mine = {it.frame_id: it for it in frame_items(session, video_id, gold_lane(user.id)) if it.frame_id in gold}
+    return [mine.get(it.frame_id, it) for it in items]
+
+
+def _done_count(session: Session, user: SessionUser, video_id: int, lane: int) -> int:
+    if user.role in SCORED_ROLES and gold_frame_ids(session, video_id):
+        return sum(1 for it in frame_items_for(session, user, video_id) if it.done)
+    return service.done_frame_count(session, video_id, lane)
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:

@@ -17,6 +17,10 @@ from sqlalchemy.orm import Session
 
 from labeltool.store import StoreError
 from labeltool.store.assignments import video_lane
+from labeltool.store.gold import is_gold
+
+GOLD_LANE_OFFSET = 1000  # a resident's own lane on gold frames: GOLD_LANE_OFFSET + user id
+SCORED_ROLES = ("resident",)  # the roles labelled against gold frames (labeltool.curate.gold)
 
 SEES_ALL_VIDEOS = ("engineer", "lead")  # roles that may open any video
 
@@ -51,4 +55,23 @@ def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
         if user.sees_all_videos:
             return 0
         raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
+    return lane
+
+
+def gold_lane(user_id: int) -> int:
+    """A resident's own lane on gold frames (starts from the machine proposal, like lane 1+)."""
+    return GOLD_LANE_OFFSET + int(user_id)
+
+
+def is_gold_lane(lane: int) -> bool:
+    return int(lane) >= GOLD_LANE_OFFSET
+
+
+def frame_lane(session: Session, user: SessionUser, frame_id: int, lane: int) -> int:
+    """The lane ``user`` reads and writes on one frame, given ``lane`` = :func:`lane_for` of its video
+    (the access check, done first): that lane, or, for a resident on a gold frame, their own gold
+    lane (:mod:`labeltool.curate.gold`). The one rule every per-frame read and write of
+    :mod:`labeltool.curate` goes through."""
+    if user.role in SCORED_ROLES and is_gold(session, int(frame_id)):
+        return gold_lane(user.id)
     return lane

@@ -15,6 +15,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from labeltool.curate.users import GOLD_LANE_OFFSET
 from labeltool.record import LabelStatus, frame_difficult
 from labeltool.review.progress import (
     STATUS_COLUMNS,
@@ -100,6 +101,7 @@ def load_facts(session: Session) -> dict[str, Any]:
         LabelFact(frame_vname[f], f, tool, lane, status, name(author))
         for f, tool, lane, status, author in session.execute(
             select(Label.frame_id, Label.tool, Label.lane, Label.status, Label.author_id)
+            .where(Label.lane < GOLD_LANE_OFFSET)  # gold lanes are scored apart (review.gold)
             .order_by(Label.frame_id, Label.tool, Label.lane)
         )
     ]

@@ -328,3 +328,18 @@ class Model(Base):
     params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     train_seconds: Mapped[float] = mapped_column(Float)
     validation: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)  # held-out IoU / tip error
+
+
+class GoldFrame(Base):
+    """A frame whose lane-0 labels are the reference residents are scored against (quality control).
+
+    Residents label a gold frame in a lane of their own (:func:`labeltool.curate.gold.gold_lane`),
+    starting from the machine proposal, so they never see the reference; see :mod:`labeltool.curate.gold`.
+    """
+
+    __tablename__ = "gold_frames"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    frame_id: Mapped[int] = mapped_column(ForeignKey("frames.id", ondelete="CASCADE"), unique=True)
+    added_by: Mapped[str | None] = mapped_column(String(64))
+    source: Mapped[str] = mapped_column(String(16))  # manual|sample
+    created_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)

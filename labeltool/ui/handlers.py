@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from labeltool.curate.frames import FrameCache, FrameView, load_view
-from labeltool.curate.queue import FrameItem, frame_items, next_unfinished, visible_videos
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.gold import timeline_gold
+from labeltool.curate.queue import FrameItem, frame_items_for, next_unfinished, visible_videos
+from labeltool.curate.users import SessionUser
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
 from labeltool.ui.auth import require_user
@@ -72,7 +73,11 @@ class UiHandlers(EditHandlers):
 
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
-        return self.store.read(lambda s: frame_items(s, video_id, lane_for(s, user, video_id)))
+        return self.store.read(lambda s: frame_items_for(s, user, video_id))
+
+    def gold(self, user: SessionUser, video_id: int) -> set[int]:
+        """Gold frame ids to mark on the timeline: for leads and engineers only (residents see none)."""
+        return timeline_gold(self.store, user, int(video_id))
 
     def segmenter(self) -> Any:
         """The SAM 2 segmenter when configured (loaded once, on first use)."""
@@ -97,7 +102,9 @@ class UiHandlers(EditHandlers):
             view = self.view(user, int(video_id), int(index))
         except StoreError as exc:
             return status_screen(str(exc), "error")
-        return open_screen(view, tool, editor, items) if with_queue else frame_screen(view, tool, editor)
+        if not with_queue:
+            return frame_screen(view, tool, editor)
+        return open_screen(view, tool, editor, items, gold=self.gold(user, video_id))
 
     # -- page load and navigation ---------------------------------------------------------
     def on_load(self, tool: str, editor: EditorState | None, request: Any) -> Screen:
@@ -155,7 +162,8 @@ class UiHandlers(EditHandlers):
         """Queue and progress only (run right after every edit)."""
         if page is None:
             return Screen()
-        return queue_screen(self.items(self.user(request), page.video_id), page.video_id)
+        user = self.user(request)
+        return queue_screen(self.items(user, page.video_id), page.video_id, gold=self.gold(user, page.video_id))
 
     def on_tool(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
                 request: Any) -> Screen:
