@@ -149,7 +149,7 @@ def users_list(ref: StoreRef) -> None:
 
 
 # The other areas' commands register themselves on `cli` when imported.
-from labeltool.commands import evaluate, export, propose, review, serve, train  # noqa: E402, F401
+from labeltool.commands import evaluate, export, gold, propose, review, serve, train  # noqa: E402, F401
 
 
 def main() -> None:

@@ -35,11 +35,13 @@ def _echo_table(rows: list[dict], columns: list[str]) -> None:
 @click.option("--proposer", default=None, help="Use only this proposer's proposals for difficulty.")
 @click.option("--include-picked", is_flag=True, help="Reconsider videos picked by an earlier batch.")
 @click.option("--batch", default=None, help="Batch name (default: sample-s<seed>-<UTC time>).")
+@click.option("--gold", "gold_share", default=None, metavar="PCT",
+              help="Also mark this share of each video's frames gold (e.g. 10%), from frames with reference labels.")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 @pass_store
 def sample(ref: StoreRef, n: int, n_val: int, seed: int, dry_run: bool, exclude: tuple[str, ...],
            n_bins: int, strata: str, frames_per_video: int, hard_fraction: float, proposer: str | None,
-           include_picked: bool, batch: str | None, as_json: bool) -> None:
+           include_picked: bool, batch: str | None, gold_share: str | None, as_json: bool) -> None:
     """Pick videos to annotate by strata (skill, surgeon, zero-shot difficulty) and split them."""
     from labeltool.sample import SampleOptions, run_sample
     from labeltool.sample.strata import parse_levels
@@ -53,11 +55,19 @@ def sample(ref: StoreRef, n: int, n_val: int, seed: int, dry_run: bool, exclude:
         frames_per_video=frames_per_video or None, hard_fraction=hard_fraction, proposer=proposer,
         include_picked=include_picked, batch=batch,
     )
+    share = None
+    if gold_share is not None:
+        from labeltool.commands.gold import parse_share
+
+        share = parse_share(gold_share)
+        if not 0.0 < share <= 0.5:
+            raise click.BadParameter(f"the gold share lies in (0, 50%], got {gold_share}", param_hint="--gold")
     plan = run_sample(ref.get(), options, dry_run=dry_run, progress=not as_json)
+    golden = _mark_gold(ref, share, seed) if share is not None and not dry_run else {}
     if as_json:
         click.echo(json.dumps({"batch": plan.batch, "dry_run": dry_run, "levels": list(plan.levels),
                                "split_levels": list(plan.split_levels), "bin_edges": plan.bin_edges,
-                               "seats": plan.seats, "videos": plan.table()}, indent=2))
+                               "seats": plan.seats, "videos": plan.table(), "gold": golden}, indent=2))
         return
     _echo_table(plan.table(), ["video", "skill", "surgeon", "difficulty", "bin", "stratum", "decision",
                                "frames", "hard_frames", "why"])
@@ -69,6 +79,16 @@ def sample(ref: StoreRef, n: int, n_val: int, seed: int, dry_run: bool, exclude:
                f"difficulty bin edges {', '.join(f'{e:.3f}' for e in plan.bin_edges) or '-'}")
     click.echo("dry run: nothing written" if dry_run else
                f"wrote {len(plan.decisions)} decisions and {sum(len(d.frames) for d in picked)} frame selections")
+    if share is not None and not dry_run:
+        marked = sum(len(v) for v in golden.values())
+        click.echo(f"gold: marked {marked} frame(s) in {len(golden)} video(s)"
+                   + ("" if marked else ": no frame has accepted lane-0 labels for both tools yet (the reference)"))
+
+
+def _mark_gold(ref: StoreRef, share: float, seed: int) -> dict[str, list[int]]:
+    from labeltool.curate.gold import pick_gold
+
+    return pick_gold(ref.get(), share, seed=seed)
 
 
 @cli.command()

@@ -37,7 +37,8 @@ from labeltool.store.videos import get_frame, get_video
 
 REFERENCE = LabelStatus.EXPORTABLE  # a reference label: a person's accepted mask, or "absent"
 __all__ = ["GOLD_LANE_OFFSET", "REFERENCE", "frame_lane", "gold_lane", "is_gold_lane", "mark_from_page", "mark_gold",
-           "parse_frames", "pick_gold", "timeline_gold"]
+           "listing", "parse_frames", "pick_gold", "timeline_gold",
+           "unmark_gold"]
 
 
 def parse_frames(text: str) -> list[int]:
@@ -139,3 +140,20 @@ def pick_gold(store: Store, fraction: float, *, seed: int = 0, videos: Iterable[
         return out
 
     return store.write(_tx)
+
+
+def unmark_gold(store: Store, video: str, frames: Sequence[int]) -> int:
+    """Unmark gold frames of ``video``; returns how many were gold."""
+
+    def _tx(session: Session) -> int:
+        vid = get_video(session, video)
+        ids = [get_frame(session, vid.id, int(i)).id for i in frames]
+        return gold_store.remove_gold_frames(session, ids)
+
+    return store.write(_tx)
+
+
+def listing(store: Store) -> list[dict]:
+    """Every gold frame: ``video``, ``frame``, ``added_by``, ``source``."""
+    rows = store.read(gold_store.gold_listing)
+    return [{"video": v, "frame": i, "added_by": a, "source": s} for v, i, _f, a, s in rows]
