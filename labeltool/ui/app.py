@@ -157,6 +157,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                         with gr.Row():
                             prop_btn = gr.Button("Propagate", elem_id="lt-propagate", size="sm")
                             cancel_btn = gr.Button("Cancel", elem_id="lt-propagate-cancel", size="sm")
+                        with gr.Group(visible=False, elem_id="lt-lead-tools") as lead_tools:
+                            gold_btn = gr.Button("Mark frame gold (lead)", elem_id="lt-mark-gold", size="sm")
                         html('<div class="lt-group">View</div>')
                         opacity = gr.Slider(0, 100, value=round(DEFAULT_OPACITY * 100), step=1, label="Mask opacity %",
                                             elem_id="lt-opacity")
@@ -172,7 +174,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
 
         comps = {"overview": overview, "header": header, "status": status, "view": view_st, "points": points_st,
                  "queue": queue, "progress": progress, "timeline": timeline, "meta": meta, "editor": editor,
-                 "editor_state": editor_st, "paint_ack": paint_ack, "videos": videos, "user": user_html, "dashboard": dash_tab}
+                 "editor_state": editor_st, "paint_ack": paint_ack, "videos": videos, "user": user_html, "dashboard": dash_tab,
+                 "lead_tools": lead_tools}
         # The Gradio boundary: what the gr.State components hold, as the handlers' typed state.
         typed = {id(view_st): PageState.from_value, id(editor_st): EditorState.from_value,
                  id(points_st): points_from_value}
@@ -240,6 +243,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                         (undo_btn, h.on_undo), (redo_btn, h.on_redo), (occluded_btn, h.on_occluded)):
             wire(btn.click, fn, base, OUT_FRAME, then_queue=True)
         wire(difficult_btn.click, h.on_difficult, base, OUT_LIGHT, then_queue=True)
+        wire(gold_btn.click, h.on_mark_gold, base, ("status",), then_queue=True)
         wire(prop_btn.click, h.on_propagate, [*base, prop_n, prop_min], OUT_FRAME, show_progress="minimal",
              then_queue=True)
         wire(cancel_btn.click, h.on_cancel_propagation, [], ("status",), name="cancel_propagation")

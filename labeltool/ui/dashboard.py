@@ -16,6 +16,7 @@ from typing import Any
 
 from labeltool.review import build_report, report_table, save_report_csv
 from labeltool.store import Store
+from labeltool.ui.gold_view import build_gold_section
 
 LEAD_ONLY = ("lead",)
 API_NAME = "dashboard_refresh"
@@ -135,6 +136,8 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
         with gr.Tab("Agreement"):
             table("agreement_by_pair", "Inter-annotator agreement by pair")
             table("agreement_by_video", "Inter-annotator agreement by video")
+        with gr.Tab("Gold", id="dashboard-gold-tab") as gold_tab:  # residents scored against gold frames
+            build_gold_section(store, [gold_tab.select, refresh.click])
     with gr.Accordion("All tables as CSV", open=False):
         all_csv = gr.File(label="All tables (CSV)", file_count="multiple", interactive=False, elem_id="dashboard-all-csv")
     outputs = [totals, progress_img, throughput_img, corrections_img,

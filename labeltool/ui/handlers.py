@@ -112,15 +112,28 @@ class UiHandlers(EditHandlers):
 
         user = self.user(request)
         vids = self.store.read(lambda s: visible_videos(s, user))
-        shown = {"user": views.user_html(user), "dashboard": gr.update(visible=user.role == "lead")}
+        lead = user.role == "lead"
         if not vids:
             screen = status_screen("no videos are assigned to you yet; ask a lead to assign one", "warn")
             screen.videos = gr.update(choices=[], value=None)
         else:
-            screen = self._open(request, vids[0].video_id, None, tool, editor)
-            screen.videos = gr.update(choices=views.video_choices(vids), value=vids[0].video_id)
-        screen.user, screen.dashboard = shown["user"], shown["dashboard"]
+            video_id, index = _deep_link(request, {v.video_id for v in vids})
+            video_id = vids[0].video_id if video_id is None else video_id
+            screen = self._open(request, video_id, index, tool, editor)
+            screen.videos = gr.update(choices=views.video_choices(vids), value=video_id)
+        screen.user, screen.dashboard = views.user_html(user), gr.update(visible=lead)
+        screen.lead_tools = gr.update(visible=lead)
         return screen
+
+    def on_mark_gold(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
+        """A lead marks the frame on screen gold (its lane-0 labels become the reference)."""
+        from labeltool.curate.gold import mark_from_page
+
+        try:
+            p = need_page(page)
+            return status_screen(mark_from_page(self.store, self.user(request), p.video_id, p.frame_index), "ok")
+        except StoreError as exc:
+            return status_screen(str(exc), "error")
 
     def on_video(self, video_id: Any, tool: str, editor: EditorState | None, request: Any) -> Screen:
         if video_id in (None, ""):
@@ -203,3 +216,16 @@ def _fraction(pct: Any, editor: EditorState | None) -> float:
 
 
 __all__ = ["POINT_MODES", "Screen", "UiConfig", "UiHandlers"]
+
+
+def _deep_link(request: Any, visible: set[int]) -> tuple[int | None, int | None]:
+    """``/?video=ID&frame=N`` (the dashboard's links): the video (if this user may open it) and frame."""
+    params = getattr(request, "query_params", None) or {}
+    try:
+        video_id = int(params.get("video")) if params.get("video") else None
+        index = int(params.get("frame")) if params.get("frame") not in (None, "") else None
+    except (TypeError, ValueError):
+        return None, None
+    if video_id not in visible:
+        return None, None
+    return video_id, index

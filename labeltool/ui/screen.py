@@ -53,6 +53,7 @@ class Screen:
     videos: Any = None
     user: Any = None
     dashboard: Any = None
+    lead_tools: Any = None   # the lead-only controls (Mark gold): visible for leads only
 
     @classmethod
     def names(cls) -> list[str]:
