@@ -90,3 +90,24 @@ def test_each_propagated_frame_has_a_confidence_and_a_high_threshold_stops_early
     items = ui_store.read(lambda session: {it.index: it for it in frame_items(session, vid, lane_for(session, eve, vid))})
     assert items[24].propagated and items[21].propagated  # marked on the timeline
     # how a low confidence raises a frame in the queue: tests/sample/test_strata.py (one formula)
+
+
+def test_with_sam2_the_run_is_mask_prompted_records_its_method_and_stops_rather_than_swap(ui_store, users, videos,
+                                                                                          tmp_path):
+    """The SAM 2 route end to end with a tiny random SAM 2 (labeltool.propose.tiny): its masks mean
+    nothing, so the run must stop early (low confidence or the two objects merging), and what it
+    stored before the stop is marked with the SAM 2 method and a confidence."""
+    from labeltool.propose.sam2_backend import Sam2Segmenter
+    from labeltool.propose.tiny import save_sam2
+    from labeltool.refine.propagate import LEFT_VIEW, LOW_CONFIDENCE, MERGED
+
+    save_sam2(tmp_path / "sam2", size="tiny")
+    seg = Sam2Segmenter.from_pretrained(str(tmp_path / "sam2"), "cpu")
+    eve, vid = users["eve"], videos[B]
+    res = propagate(ui_store, eve, vid, 2, "left", 5, segmenter=seg)
+    assert res.method.startswith("sam2-video:")
+    assert res.stop in (LOW_CONFIDENCE, MERGED, LEFT_VIEW) and res.stopped_at is not None, res
+    for index in res.outcomes:
+        rec = _stored(ui_store, vid, index, "left")
+        assert rec.flags["propagate_method"] == res.method and 0 <= rec.flags["propagation_confidence"] <= 1
+    assert all(_stored(ui_store, vid, i, "left").source == "test-fixture" for i in range(res.stopped_at, 8))
