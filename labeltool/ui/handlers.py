@@ -220,7 +220,10 @@ __all__ = ["POINT_MODES", "Screen", "UiConfig", "UiHandlers"]
 
 def _deep_link(request: Any, visible: set[int]) -> tuple[int | None, int | None]:
     """``/?video=ID&frame=N`` (the dashboard's links): the video (if this user may open it) and frame."""
-    params = getattr(request, "query_params", None) or {}
+    try:  # a request built without a query string (a direct call) has none
+        params = getattr(request, "query_params", None) or {}
+    except KeyError:
+        return None, None
     try:
         video_id = int(params.get("video")) if params.get("video") else None
         index = int(params.get("frame")) if params.get("frame") not in (None, "") else None

@@ -43,6 +43,25 @@ def login(page: Any, url: str, user: str, password: str) -> None:
     page.wait_for_selector("#lt-frameno", timeout=60_000)
 
 
+def page_opener(browser: Any, url: str, password: str) -> tuple[Callable[[str], Any], Callable[[], None]]:
+    """``(open, close)``: ``open(user)`` gives a logged-in page in a fresh browser context; ``close()``
+    closes every context opened (a fixture's teardown)."""
+    contexts: list[Any] = []
+
+    def _open(user: str) -> Any:
+        ctx = browser.new_context(viewport=VIEWPORT)
+        contexts.append(ctx)
+        page = ctx.new_page()
+        login(page, url, user, password)
+        return page
+
+    def _close() -> None:
+        for ctx in contexts:
+            ctx.close()
+
+    return _open, _close
+
+
 def frame_index(page: Any) -> int:
     return int(page.get_attribute("#lt-frameno", "data-frame"))
 

@@ -22,8 +22,8 @@ from tests.ui.browser import (
     choose_video,
     editor_point,
     jump,
-    login,
     open_paint,
+    page_opener,
     rendered,
     shot,
     stroke,
@@ -71,19 +71,9 @@ def live(ui_db: Path, tmp_path_factory: pytest.TempPathFactory):
 
 @pytest.fixture
 def page_for(live, browser):
-    srv, _ = live
-    contexts = []
-
-    def _open(user: str):
-        ctx = browser.new_context(viewport={"width": 1600, "height": 1000})
-        contexts.append(ctx)
-        page = ctx.new_page()
-        login(page, srv.url, user, PASSWORD)
-        return page
-
-    yield _open
-    for ctx in contexts:
-        ctx.close()
+    opener, close = page_opener(browser, live[0].url, PASSWORD)
+    yield opener
+    close()
 
 
 def timeline(page) -> dict:

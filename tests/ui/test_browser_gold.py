@@ -20,7 +20,7 @@ from labeltool.store import Store
 from labeltool.store.videos import get_video
 from tests.curate.builders import PASSWORD
 from tests.db import copy_db
-from tests.ui.browser import choose_video, jump, login, shot, wait_frame, wait_status
+from tests.ui.browser import choose_video, jump, page_opener, shot, wait_frame, wait_status
 
 pytestmark = pytest.mark.browser
 
@@ -52,19 +52,9 @@ def live(ui_db: Path, synth_dir: Path, tmp_path_factory: pytest.TempPathFactory)
 
 @pytest.fixture
 def page_for(live, browser):
-    srv = live[0]
-    contexts = []
-
-    def _open(user: str):
-        ctx = browser.new_context(viewport={"width": 1600, "height": 1000})
-        contexts.append(ctx)
-        page = ctx.new_page()
-        login(page, srv.url, user, PASSWORD)
-        return page
-
-    yield _open
-    for ctx in contexts:
-        ctx.close()
+    opener, close = page_opener(browser, live[0].url, PASSWORD)
+    yield opener
+    close()
 
 
 def _cells(page) -> str:
