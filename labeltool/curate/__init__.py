@@ -9,7 +9,10 @@
   refine), saved at once with the version the editor loaded;
 - :mod:`~labeltool.curate.history` — undo and redo replayed from the revision history;
 - :mod:`~labeltool.curate.propagation` — propagation runs to the next frames;
-- :mod:`~labeltool.curate.queue` — the videos a person sees and the order frames come up.
+- :mod:`~labeltool.curate.queue` — the videos a person sees and the order frames come up;
+- :mod:`~labeltool.curate.gold` — gold frames: marking them, a resident's own gold lane
+  (:func:`~labeltool.curate.users.frame_lane`);
+- :mod:`~labeltool.curate.flags`, :mod:`~labeltool.curate.timeline` — difficult / occluded, the timeline strip.
 
 "Done" has one meaning everywhere (:mod:`labeltool.record`, ``LabelStatus.DONE``). The web UI
 (:mod:`labeltool.ui`) is one front end over these functions; a CLI or REST front end would
