@@ -63,7 +63,10 @@ def _chip(tool: str, rec: LabelRecord) -> str:
     if rec.occluded:
         extra += f'<span class="lt-flag lt-flag-info" id="lt-occluded-{tool}">occluded</span>'
     if rec.flags.get("propagated") and rec.status is LabelStatus.PROPOSED:
-        extra += f'<span class="lt-flag lt-flag-info">propagated from {esc(rec.flags.get("propagated_from"))}</span>'
+        conf = rec.flags.get("propagation_confidence")
+        conf_txt = f" · confidence {float(conf):.2f}" if isinstance(conf, (int, float)) else ""
+        extra += (f'<span class="lt-flag lt-flag-info" id="lt-propagated-{tool}">propagated from '
+                  f'{esc(rec.flags.get("propagated_from"))}{conf_txt}</span>')
     src = "" if rec.source == NO_SOURCE else f' · {esc(rec.source)}'
     score = f" · {rec.score:.2f}" if rec.score is not None else ""
     return (

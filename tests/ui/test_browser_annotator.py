@@ -297,6 +297,10 @@ def test_propagation_shows_a_confidence_per_frame_and_stops_early_below_the_thre
     strip = decode(cells(page))
     assert all(strip[i].marks & PROPAGATED for i in range(15, 20))
     assert not strip[14].marks & PROPAGATED
+    jump(page, 17)  # the chip of a propagated label says where it came from and how sure it is
+    page.wait_for_function("() => document.querySelector('#lt-propagated-left')", timeout=20_000)
+    assert page.inner_text("#lt-propagated-left") == f"propagated from 14 · confidence {conf[17]:.2f}"
+    jump(page, 14)
 
     # a threshold between the first and the last frame's confidence: the run stops where it falls below
     values = [conf[i] for i in range(15, 20)]
