@@ -91,9 +91,11 @@ def visible_videos(session: Session, user: SessionUser) -> list[VideoItem]:
     return sorted(items, key=lambda it: (not it.picked, it.name))
 
 
-def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
-    """Every frame of a video with its label status and hardness, in frame order."""
+def frame_items(session: Session, video_id: int, lane: int, frame_ids: set[int] | None = None) -> list[FrameItem]:
+    """Every frame of a video (or those of ``frame_ids``) with its label status and hardness, in frame order."""
     frames = service.frame_indices(session, video_id)
+    if frame_ids is not None:
+        frames = [(f, i) for f, i in frames if f in frame_ids]
     selected = service.selection_difficulty(session, video_id)
     index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
@@ -104,7 +106,7 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         signals.setdefault(frame_id, {})[tool] = ProposalSignal.from_flags(
             frame_index=index_of[frame_id], tool=tool, score=score, flags=flags if isinstance(flags, dict) else {})
 
-    for frame_id, tool, st, score, flags in service.label_states(session, video_id, lane):
+    for frame_id, tool, st, score, flags in service.label_states(session, video_id, lane, frame_ids):
         status.setdefault(frame_id, {})[tool] = st
         flags = flags if isinstance(flags, dict) else {}
         if flags.get(DIFFICULT) or flags.get(OCCLUDED):
@@ -115,7 +117,7 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         if st == LabelStatus.PROPOSED.value:
             signal(frame_id, tool, score, flags)
     if lane > 0:  # a second annotator starts from the machine proposals: rank by the newest ones
-        for frame_id, tool, score, flags in service.proposal_signals(session, video_id):
+        for frame_id, tool, score, flags in service.proposal_signals(session, video_id, frame_ids):
             if status.get(frame_id, {}).get(tool) is None:
                 signal(frame_id, tool, score, flags)
     return [
@@ -139,7 +141,7 @@ def frame_items_for(session: Session, user: SessionUser, video_id: int) -> list[
     gold = gold_frame_ids(session, video_id) if user.role in SCORED_ROLES else set()
     if not gold:
         return items
-    mine = {it.frame_id: it for it in frame_items(session, video_id, gold_lane(user.id)) if it.frame_id in gold}
+    mine = {it.frame_id: it for it in frame_items(session, video_id, gold_lane(user.id), gold)}
     return [mine.get(it.frame_id, it) for it in items]
 
 

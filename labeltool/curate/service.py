@@ -8,6 +8,7 @@ no masks are decoded here.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from typing import Any
 
 from sqlalchemy import func, select
@@ -36,25 +37,33 @@ def frame_indices(session: Session, video_id: int) -> list[tuple[int, int]]:
     return [(int(fid), int(index)) for fid, index in rows]
 
 
-def label_states(session: Session, video_id: int, lane: int) -> list[tuple[int, str, str, float | None, Any]]:
-    """``(frame_id, tool, status, score, flags)`` of the video's current labels in ``lane``."""
-    rows = session.execute(
+def label_states(session: Session, video_id: int, lane: int,
+                 frame_ids: Collection[int] | None = None) -> list[tuple[int, str, str, float | None, Any]]:
+    """``(frame_id, tool, status, score, flags)`` of the video's current labels in ``lane`` (of
+    ``frame_ids`` only, when given)."""
+    query = (
         select(Label.frame_id, Label.tool, Label.status, Label.score, Label.flags)
         .join(Frame, Frame.id == Label.frame_id)
         .where(Frame.video_id == video_id, Label.lane == lane)
     )
-    return [tuple(r) for r in rows]
+    if frame_ids is not None:
+        query = query.where(Label.frame_id.in_(list(frame_ids)))
+    return [tuple(r) for r in session.execute(query)]
 
 
-def proposal_signals(session: Session, video_id: int) -> list[tuple[int, str, float | None, Any]]:
-    """``(frame_id, tool, score, flags)`` of every proposal of the video, oldest first (no masks)."""
-    rows = session.execute(
+def proposal_signals(session: Session, video_id: int,
+                     frame_ids: Collection[int] | None = None) -> list[tuple[int, str, float | None, Any]]:
+    """``(frame_id, tool, score, flags)`` of every proposal of the video (of ``frame_ids`` only, when
+    given), oldest first (no masks)."""
+    query = (
         select(Proposal.frame_id, Proposal.tool, Proposal.score, Proposal.payload["flags"])
         .join(Frame, Frame.id == Proposal.frame_id)
         .where(Frame.video_id == video_id)
         .order_by(Proposal.id)
     )
-    return [tuple(r) for r in rows]
+    if frame_ids is not None:
+        query = query.where(Proposal.frame_id.in_(list(frame_ids)))
+    return [tuple(r) for r in session.execute(query)]
 
 
 def selection_difficulty(session: Session, video_id: int) -> dict[int, float | None]:
