@@ -323,3 +323,29 @@ def _last_propagate_params(session) -> dict:
 
     run = session.scalars(select(Run).where(Run.proposer == "propagate").order_by(Run.id.desc())).first()
     return dict(run.params)
+
+
+def test_cancel_on_the_page_stops_a_running_propagation_and_keeps_what_it_did(live, page_for):
+    from tests.ui.browser import answer_to, trigger_id
+
+    _, store = live
+    page = page_for("remy")  # D001: no other test of this module touches it
+    choose_video(page, "Suturing_D001")
+    jump(page, 0)
+    page.fill("#lt-prop-n input", "29")
+    page.fill("#lt-prop-min input", "0")
+    cancel = trigger_id(page, "lt-propagate-cancel")
+    page.click("#lt-propagate")
+    said = ""
+    for _ in range(50):  # the Cancel button's answer says whether a run was there to stop
+        with page.expect_response(answer_to(cancel), timeout=20_000) as answer:
+            page.click("#lt-propagate-cancel")
+        said = json.dumps(answer.value.json())
+        if "cancelling the propagation" in said:
+            break
+    assert "cancelling the propagation" in said, said
+    text = wait_status(page, r"stopped at frame \d+: cancelled", timeout_ms=60_000)
+    stopped = int(text.split("stopped at frame ")[1].split(":")[0])
+    assert 1 <= stopped < 29
+    sources = [label_at(store, "Suturing_D001", i, "left").source for i in range(1, 29)]
+    assert all(s == "propagate" for s in sources[:stopped - 1]) and all(s != "propagate" for s in sources[stopped - 1:])
