@@ -118,3 +118,29 @@ def gold_report(store: Store) -> dict:
         "over_time": _summaries(rows, ["resident", "day"]),
         "wrong": [r for r in rows if r["wrong"]],
     }
+
+
+def gold_figure(over_time: Sequence[dict]):  # matplotlib Figure
+    """Mean IoU and mean tip error against gold per resident and day (one line each)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 2.6), dpi=100, layout="constrained")
+    iou_ax, tip_ax = fig.subplots(1, 2)
+    days = sorted({r["day"] for r in over_time})
+    for resident in sorted({r["resident"] for r in over_time}):
+        mine = {r["day"]: r for r in over_time if r["resident"] == resident}
+        xs = [i for i, d in enumerate(days) if d in mine]
+        iou_ax.plot(xs, [mine[days[i]]["mean_iou"] for i in xs], marker="o", label=resident)
+        tips = [(i, mine[days[i]]["mean_tip_px"]) for i in xs if mine[days[i]]["mean_tip_px"] is not None]
+        tip_ax.plot([i for i, _ in tips], [t for _, t in tips], marker="o", label=resident)
+    for ax, name in ((iou_ax, "mean IoU vs gold"), (tip_ax, "mean tip error vs gold (px)")):
+        ax.set_title(name, fontsize=9)
+        ax.set_xticks(range(len(days)), days, rotation=30, ha="right", fontsize=7)
+        if not over_time:
+            ax.text(0.5, 0.5, "no gold labels yet", ha="center", transform=ax.transAxes)
+    iou_ax.axhline(WRONG_IOU, color="#b91c1c", lw=0.8, ls="--")
+    iou_ax.set_ylim(0, 1.02)
+    tip_ax.set_ylim(bottom=0)
+    if over_time:
+        iou_ax.legend(fontsize=7)
+    return fig

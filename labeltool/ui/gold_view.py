@@ -1,4 +1,5 @@
-"""The dashboard's Gold section: each resident's IoU and tip error against gold frames, over time,
+"""The dashboard's Gold section: each resident's IoU and tip error against gold frames, over time
+(a chart and a table),
 and the gold labels they got wrong, each with a link that opens the frame (for a lead).
 
 Its own callback, checked on the server for a lead (:func:`labeltool.ui.auth.require_user`), like
@@ -51,14 +52,17 @@ def gold_html(report: dict) -> str:
     )
 
 
-def gold_outputs(store: Store, request: Any) -> str:
-    """The section for a lead's request (raises ``gr.Error`` for anyone else)."""
-    from labeltool.review.gold import gold_report
+def gold_outputs(store: Store, request: Any) -> tuple[str, Any]:
+    """The section (tables, chart over time) for a lead's request (raises ``gr.Error`` for anyone else)."""
+    from labeltool.images import bytes_to_rgb
+    from labeltool.review.charts import figure_to_png
+    from labeltool.review.gold import gold_figure, gold_report
     from labeltool.ui.auth import require_user
     from labeltool.ui.dashboard import LEAD_ONLY
 
     require_user(request, store, roles=LEAD_ONLY)
-    return gold_html(gold_report(store))
+    report = gold_report(store)
+    return gold_html(report), bytes_to_rgb(figure_to_png(gold_figure(report["over_time"])))
 
 
 def build_gold_section(store: Store, triggers: list) -> None:
@@ -66,9 +70,10 @@ def build_gold_section(store: Store, triggers: list) -> None:
     import gradio as gr
 
     refresh = gr.Button("Refresh gold scores", size="sm", elem_id="dashboard-gold-refresh")
+    chart = gr.Image(label="Against gold, per day", interactive=False, elem_id="dashboard-gold-chart")
     out = gr.HTML(elem_id="dashboard-gold")
 
     def refresh_gold(request: gr.Request):  # the annotation makes Gradio pass the request
         return gold_outputs(store, request)
 
-    gr.on([refresh.click, *triggers], refresh_gold, inputs=None, outputs=[out], api_name=API_NAME)
+    gr.on([refresh.click, *triggers], refresh_gold, inputs=None, outputs=[out, chart], api_name=API_NAME)

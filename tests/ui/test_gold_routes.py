@@ -87,4 +87,5 @@ def test_the_gold_scores_and_the_dashboard_refuse_a_resident(gold_store):
             gold_outputs(gold_store, req)
         with pytest.raises(gr.Error):
             dashboard_outputs(gold_store, req)
-    assert "1 gold frame(s)" in gold_outputs(gold_store, request_for(gold_store, "leo"))
+    html, chart = gold_outputs(gold_store, request_for(gold_store, "leo"))
+    assert "1 gold frame(s)" in html and chart.ndim == 3 and chart.shape[2] == 3
