@@ -613,19 +613,20 @@ def test_hostile_input_gets_a_clear_error_and_changes_nothing(case: Case, reques
         store.close()
 
 
-def test_logged_in_uploads_cannot_place_files_outside_the_upload_folder(ui_db, tmp_path, monkeypatch):
-    """A logged-in upload is Gradio's: names are reduced to a base name inside its cache."""
+def test_logged_in_uploads_are_refused_whatever_their_name_and_nothing_is_stored(ui_db, tmp_path, monkeypatch):
+    """The page takes no files: a logged-in upload, whatever its name, is refused and nothing is stored
+    (labeltool.ui.limits; tests/ui/test_routes.py has the 2 MB case)."""
     store = Store.open(f"sqlite:///{copy_db(ui_db, tmp_path / 'store.db')}")
     try:
         env = Env(store=store, work=tmp_path, monkeypatch=monkeypatch)
         client = _with_cookie(lambda e: e.token("rita"))(env)
         folder = _upload_folder().resolve()
+        before = {p for p in folder.rglob("*")} if folder.exists() else set()
         for name in ("../../../evil.sh", "/etc/cron.d/evil", "a\x00b.sh"):
             response = _upload(name)(env, client)
-            assert response.status_code == 200, response.text
-            (path,) = (Path(p).resolve() for p in response.json())
-            assert folder in path.parents and ".." not in path.parts and "\x00" not in str(path)
-            assert path.name in ("evil.sh", "evil", "a%00b.sh"), path
+            assert response.status_code == 403 and "uploads are refused" in response.text, response.text
+        after = {p for p in folder.rglob("*")} if folder.exists() else set()
+        assert not any(p.name in ("evil.sh", "evil", "a%00b.sh") for p in after - before)
         assert not Path("/etc/cron.d/evil").exists()
     finally:
         store.close()
