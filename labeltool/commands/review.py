@@ -30,19 +30,42 @@ def _echo_table(rows: list[dict], columns: list[str]) -> None:
 @click.option("--exclude", multiple=True, metavar="NAME[,NAME...]", help="Videos (or trials) to leave out; repeatable.")
 @click.option("--bins", "n_bins", default=3, show_default=True, help="Difficulty quantile bins.")
 @click.option("--strata", default="auto", show_default=True, help="'auto' or factors: skill,surgeon,difficulty.")
-@click.option("--frames-per-video", default=100, show_default=True, help="Frames to annotate per video (0: all).")
+@click.option("--frames-per-video", type=int, default=None,
+              help="Frames to annotate per video (0: all) [default: 100; with --rank uncertainty: 20].")
 @click.option("--hard-fraction", default=0.3, show_default=True, help="Share of those frames picked as hardest.")
 @click.option("--proposer", default=None, help="Use only this proposer's proposals for difficulty.")
 @click.option("--include-picked", is_flag=True, help="Reconsider videos picked by an earlier batch.")
 @click.option("--batch", default=None, help="Batch name (default: sample-s<seed>-<UTC time>).")
+@click.option("--rank", type=click.Choice(["strata", "uncertainty"]), default="strata", show_default=True,
+              help="strata: pick videos and frames to annotate; uncertainty: pick the remaining frames the "
+                   "latest model is least sure of.")
+@click.option("--model", default=None, metavar="ID_OR_NAME", help="With --rank uncertainty: whose proposals "
+              "(default: the latest registered model).")
+@click.option("--videos", "videos", multiple=True, metavar="NAME[,NAME...]",
+              help="With --rank uncertainty: only these videos (default: every video the model proposed for).")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 @pass_store
 def sample(ref: StoreRef, n: int, n_val: int, seed: int, dry_run: bool, exclude: tuple[str, ...],
-           n_bins: int, strata: str, frames_per_video: int, hard_fraction: float, proposer: str | None,
-           include_picked: bool, batch: str | None, as_json: bool) -> None:
-    """Pick videos to annotate by strata (skill, surgeon, zero-shot difficulty) and split them."""
+           n_bins: int, strata: str, frames_per_video: int | None, hard_fraction: float, proposer: str | None,
+           include_picked: bool, batch: str | None, rank: str, model: str | None, videos: tuple[str, ...],
+           as_json: bool) -> None:
+    """Pick videos to annotate by strata (skill, surgeon, zero-shot difficulty) and split them, or
+    (--rank uncertainty) the frames a trained model is least sure of."""
     from labeltool.sample import SampleOptions, run_sample
     from labeltool.sample.strata import parse_levels
+
+    ctx = click.get_current_context()
+    given = lambda name: ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT  # noqa: E731
+    only = {"strata": ("n", "n_val", "seed", "exclude", "n_bins", "strata", "hard_fraction", "proposer",
+                       "include_picked"), "uncertainty": ("model", "videos")}
+    wrong = [name for name in only["uncertainty" if rank == "strata" else "strata"] if given(name)]
+    if wrong:
+        flag = "--" + wrong[0].replace("n_val", "val").replace("n_bins", "bins").replace("_", "-")
+        raise click.UsageError(f"{flag} does not apply to --rank {rank}")
+    if rank == "uncertainty":
+        _sample_uncertainty(ref, model, _split_names(videos), frames_per_video, batch, dry_run, as_json)
+        return
+    frames_per_video = 100 if frames_per_video is None else frames_per_video
 
     try:
         levels = None if strata.strip() == "auto" else parse_levels(strata)
@@ -69,6 +92,25 @@ def sample(ref: StoreRef, n: int, n_val: int, seed: int, dry_run: bool, exclude:
                f"difficulty bin edges {', '.join(f'{e:.3f}' for e in plan.bin_edges) or '-'}")
     click.echo("dry run: nothing written" if dry_run else
                f"wrote {len(plan.decisions)} decisions and {sum(len(d.frames) for d in picked)} frame selections")
+
+
+def _sample_uncertainty(ref: StoreRef, model: str | None, videos: tuple[str, ...], frames_per_video: int | None,
+                        batch: str | None, dry_run: bool, as_json: bool) -> None:
+    from labeltool.sample.uncertainty import DEFAULT_FRAMES, UncertaintyOptions, run_uncertainty
+
+    options = UncertaintyOptions(model=model, videos=videos, batch=batch,
+                                 frames_per_video=DEFAULT_FRAMES if frames_per_video is None else frames_per_video)
+    plan = run_uncertainty(ref.get(), options, dry_run=dry_run)
+    if as_json:
+        click.echo(json.dumps({"dry_run": dry_run, **plan.to_dict()}, indent=2))
+        return
+    _echo_table(plan.table(), ["video", "frames", "remaining", "ranked", "selected", "max_uncertainty",
+                               "min_selected", "frames_selected", "why"])
+    n = sum(len(v.picks) for v in plan.videos)
+    click.echo(f"batch {plan.batch}: the {n} remaining frames model {plan.model.name!r} (id {plan.model.id}) is "
+               f"least sure of, from runs {', '.join(map(str, plan.run_ids))}")
+    click.echo("dry run: nothing written" if dry_run else
+               f"wrote {n} frame selections; the work queue serves them first, most uncertain first")
 
 
 @cli.command()

@@ -5,7 +5,9 @@
   see :mod:`labeltool.curate.users`).
 - Videos: those picked by the sampler (latest :class:`SamplingDecision` per video) first,
   then by name.
-- Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
+- Frames: the sampler's :class:`FrameSelection` frames first (those of the newest batch
+  that selected frames of the video before older ones: after ``labeltool sample --rank
+  uncertainty``, the frames the latest model is least sure of), then the rest; inside each
   group the hardest first, by the sampler's one difficulty formula over the labels still
   proposed (:func:`frame_hardness`: low proposer score, low ``iou_prev``, large
   ``tip_jump_px``, a lost tool), ties by frame index. A frame is *done* when every tool's
@@ -52,6 +54,7 @@ class FrameItem:
     selected: bool
     hardness: float
     status: dict[str, str | None]
+    newest: bool = False  # selected by the newest sampling batch with frames of this video
 
     @property
     def done(self) -> bool:
@@ -91,6 +94,7 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
     """Every frame of a video with its label status and hardness, in frame order."""
     frames = service.frame_indices(session, video_id)
     selected = service.selection_difficulty(session, video_id)
+    newest = service.newest_selection(session, video_id)
     index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
     signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
@@ -111,15 +115,16 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         FrameItem(
             index=index, frame_id=frame_id, selected=frame_id in selected,
             hardness=frame_hardness(list(signals.get(frame_id, {}).values()), selected.get(frame_id)),
-            status={t: status.get(frame_id, {}).get(t) for t in TOOLS},
+            status={t: status.get(frame_id, {}).get(t) for t in TOOLS}, newest=frame_id in newest,
         )
         for frame_id, index in frames
     ]
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:
-    """Selected frames first, then the rest; hardest first inside each group."""
-    return sorted(items, key=lambda it: (not it.selected, -it.hardness, it.index))
+    """Selected frames first (the newest batch's before older ones), then the rest; hardest first
+    inside each group."""
+    return sorted(items, key=lambda it: (not it.selected, not it.newest, -it.hardness, it.index))
 
 
 def next_unfinished(items: list[FrameItem], current_index: int | None = None) -> FrameItem | None:

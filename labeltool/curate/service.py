@@ -66,3 +66,18 @@ def selection_difficulty(session: Session, video_id: int) -> dict[int, float | N
         .group_by(FrameSelection.frame_id)
     )
     return {int(fid): d for fid, d in rows}
+
+
+def newest_selection(session: Session, video_id: int) -> set[int]:
+    """Frame ids the newest sampling batch with frames of this video selected (empty: none)."""
+    newest = session.scalar(
+        select(FrameSelection.batch).join(Frame, Frame.id == FrameSelection.frame_id)
+        .where(Frame.video_id == video_id).order_by(FrameSelection.id.desc()).limit(1)
+    )
+    if newest is None:
+        return set()
+    rows = session.scalars(
+        select(FrameSelection.frame_id).join(Frame, Frame.id == FrameSelection.frame_id)
+        .where(Frame.video_id == video_id, FrameSelection.batch == newest)
+    )
+    return {int(fid) for fid in rows}

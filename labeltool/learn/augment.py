@@ -3,7 +3,7 @@
 A few dozen corrected frames must stand for a whole video and for videos never seen, so
 every training sample is redrawn each step:
 
-- **geometry** (image, background channel and labels together, one warp): a horizontal
+- **geometry** (image, background channel, labels and loss weights together, one warp): a horizontal
   flip with the left and right labels swapped (p 0.5), a small affine (rotation +-10 deg,
   scale 0.85-1.15, shift +-8 % of the size; labels nearest-neighbour, edges replicated) and
   a random ``crop_wh`` window (cheaper training steps);
@@ -11,13 +11,14 @@ every training sample is redrawn each step:
   contrast, brightness and gamma (exposure drift), Gaussian blur (focus and motion), sensor
   noise, and JPEG re-compression at quality 30-90 (real videos are compressed).
 
-:func:`augment` returns a new sample and the crop's offset in the work image (for the
-position channels); inputs are never changed.
+:func:`augment` returns a new :class:`Sample` with the crop's offset in the work image (for
+the position channels); inputs are never changed.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -42,6 +43,16 @@ class AugmentConfig:
     jpeg_quality: tuple[int, int] = (30, 90)
 
 
+class Sample(NamedTuple):
+    """One augmented training sample at the crop size."""
+
+    rgb: np.ndarray                  # (h, w, 3) uint8
+    background: np.ndarray | None    # (h, w) float32 background channel, or None
+    labels: np.ndarray               # (h, w) uint8 class map
+    weight: np.ndarray | None        # (h, w) float32 per-pixel loss weight, or None
+    offset_xy: tuple[int, int]       # where the crop lies in the work image
+
+
 def warp_matrix(rng: np.random.Generator, size_wh: tuple[int, int], crop_wh: tuple[int, int],
                 cfg: AugmentConfig) -> tuple[np.ndarray, bool, tuple[int, int]]:
     """``(2x3 matrix, flipped, crop offset xy)``: flip, affine and crop as one warp."""
@@ -60,9 +71,8 @@ def warp_matrix(rng: np.random.Generator, size_wh: tuple[int, int], crop_wh: tup
 
 
 def geometric(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, labels: np.ndarray,
-              crop_wh: tuple[int, int], cfg: AugmentConfig
-              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, tuple[int, int]]:
-    """Flip (left/right labels swapped), affine and crop, applied to all three alike."""
+              crop_wh: tuple[int, int], cfg: AugmentConfig, weight: np.ndarray | None = None) -> Sample:
+    """Flip (left/right labels swapped), affine and crop, applied to every map alike."""
     h, w = labels.shape
     m, flipped, offset = warp_matrix(rng, (w, h), crop_wh, cfg)
     size = (min(crop_wh[0], w), min(crop_wh[1], h))
@@ -72,9 +82,12 @@ def geometric(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, 
         swapped = out.copy()
         swapped[out == 1], swapped[out == 2] = 2, 1
         out = swapped
-    if bg is not None:
-        bg = cv2.warpAffine(bg, m, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return rgb, bg, out, offset
+
+    def warp(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else cv2.warpAffine(a, m, size, flags=cv2.INTER_LINEAR,
+                                                     borderMode=cv2.BORDER_REPLICATE)
+
+    return Sample(rgb, warp(bg), out, warp(weight), offset)
 
 
 def _lut(values: np.ndarray) -> np.ndarray:
@@ -115,8 +128,8 @@ def photometric(rng: np.random.Generator, rgb: np.ndarray, cfg: AugmentConfig) -
 
 
 def augment(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, labels: np.ndarray,
-            crop_wh: tuple[int, int], cfg: AugmentConfig = AugmentConfig()
-            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, tuple[int, int]]:
-    """One redrawn training sample ``(rgb uint8, background channel or None, class map, crop xy)``."""
-    rgb, bg, labels, offset = geometric(rng, rgb, bg, labels, crop_wh, cfg)
-    return photometric(rng, rgb, cfg), bg, labels, offset
+            crop_wh: tuple[int, int], cfg: AugmentConfig = AugmentConfig(), weight: np.ndarray | None = None
+            ) -> Sample:
+    """One redrawn training sample (geometry for every map, photometry for the image)."""
+    sample = geometric(rng, rgb, bg, labels, crop_wh, cfg, weight)
+    return sample._replace(rgb=photometric(rng, sample.rgb, cfg))

@@ -17,7 +17,7 @@ from labeltool.learn.predict import Segmenter
 from labeltool.store.models_registry import ModelError
 
 FORMAT = "labeltool-learned"
-VERSION = 1
+VERSION = 2  # 2: the decoder of labeltool.learn.net (nearest upsampling, logit-level refinement)
 
 
 def checkpoint_bytes(net: ToolNet, *, work_wh: tuple[int, int], background: bool, size_wh: tuple[int, int],
@@ -57,6 +57,9 @@ def load_segmenter(blob: bytes, *, name: str = "file", tip_rule: str | None = No
     if int(payload.get("version", 0)) > VERSION:
         raise ModelError(f"model {name} was written by a newer labeltool (format {payload['version']}); "
                          "upgrade labeltool to use it")
+    if int(payload.get("version", 0)) < VERSION:
+        raise ModelError(f"model {name} was trained by an older labeltool (format {payload.get('version')}, "
+                         f"this one reads {VERSION}); train it again with `labeltool train --kind learned`")
     net = ToolNet(NetConfig.from_dict(payload["net"]))
     try:
         net.load_state_dict(payload["state_dict"])

@@ -7,6 +7,10 @@ Pure numpy / OpenCV, shared by training and inference so both build the same inp
 - **Position**: two channels, x and y of the pixel in ``[-1, 1]`` in the work image. With
   a horizontal flip the channels stay (they say where a pixel *is*), the image and the
   left/right labels flip; so the network learns that the left tool is the one on the left.
+- **Loss weights** (:func:`loss_weights`): every pixel counts 1, a tool pixel
+  ``tool_weight`` and a pixel within ``tip_radius_px`` of a curated tip ``tip_weight`` more:
+  the distal wrist and jaws are a few percent of a tool's pixels but decide where its tip
+  is, and they are what a model trained on a few frames misses first on videos it never saw.
 - **Background** (optional): a static bench camera sees the same pad in every frame, the
   tools move. The per-pixel temporal median of a video's frames (sampled evenly, at the work
   size) is that background; the channel is the absolute difference of the frame to it, in
@@ -51,6 +55,27 @@ def label_map(masks: dict[str, np.ndarray | None], work_wh: tuple[int, int]) -> 
     on = cover.max(0) >= 0.5
     out[on] = best[on].astype(np.uint8) + 1
     return out
+
+
+def work_xy(xy: tuple[float, float], size_wh: tuple[int, int], work_wh: tuple[int, int]) -> tuple[float, float]:
+    """A stored-size pixel position (pixel centres) at the work size."""
+    return ((xy[0] + 0.5) * work_wh[0] / size_wh[0] - 0.5, (xy[1] + 0.5) * work_wh[1] / size_wh[1] - 0.5)
+
+
+def loss_weights(labels: np.ndarray, tips_xy: Iterable[tuple[float, float] | None], *, tool_weight: float,
+                 tip_weight: float, tip_radius_px: float) -> np.ndarray:
+    """``(h, w)`` float32 per-pixel loss weights of a work-size class map (see the module docstring).
+
+    ``tips_xy`` are work-size tip positions (``None`` for a tool without a visible tip).
+    """
+    weight = np.where(labels > 0, np.float32(tool_weight), np.float32(1.0)).astype(np.float32)
+    if tip_weight > 0:
+        h, w = labels.shape
+        ys, xs = np.arange(h, dtype=np.float32)[:, None], np.arange(w, dtype=np.float32)[None, :]
+        for tip in tips_xy:
+            if tip is not None:
+                weight += np.float32(tip_weight) * (((xs - tip[0]) ** 2 + (ys - tip[1]) ** 2) <= tip_radius_px ** 2)
+    return weight
 
 
 def median_background(frames_work: Iterable[np.ndarray]) -> np.ndarray:

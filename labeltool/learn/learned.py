@@ -20,8 +20,10 @@ from labeltool.learn.features import (
     background_difference,
     background_indices,
     label_map,
+    loss_weights,
     median_background,
     to_work,
+    work_xy,
 )
 from labeltool.learn.predict import Segmenter
 from labeltool.learn.train import TrainConfig, TrainFrame, train_net
@@ -53,7 +55,13 @@ def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> 
         work = to_work(data.images[fid], cfg.work_wh)
         masks = {t: (None if f.labels[t].is_empty else f.labels[t].mask) for t in TOOLS}
         bg = background_difference(work, backgrounds[f.video]) if cfg.background else None
-        out.append(TrainFrame(rgb=work, labels=label_map(masks, cfg.work_wh), background=bg, video=f.video,
+        labels = label_map(masks, cfg.work_wh)
+        size_wh = (data.images[fid].shape[1], data.images[fid].shape[0])
+        tips = [work_xy(r.tip_xy, size_wh, cfg.work_wh) if r.visible and r.tip_xy is not None and not r.is_empty
+                else None for r in f.labels.values()]
+        weight = loss_weights(labels, tips, tool_weight=cfg.tool_weight, tip_weight=cfg.tip_weight,
+                              tip_radius_px=cfg.tip_radius_px)
+        out.append(TrainFrame(rgb=work, labels=labels, background=bg, weight=weight, video=f.video,
                               frame_index=f.frame_index))
     return out
 

@@ -8,9 +8,14 @@ logits for background, left tool and right tool.
 
 Architecture: a 3x3 stem at half resolution, then depthwise-separable blocks down to 1/16
 with dilated convolutions at the bottom (a receptive field of most of the frame, which the
-left/right decision needs), and a decoder that upsamples bilinearly and merges the skip
-connection of each level; a thin full-resolution branch (one 3x3 convolution of the input)
-is merged last, so jaws a few pixels wide keep their outline. About 60k parameters.
+left/right decision needs), and a decoder that upsamples (nearest neighbour: the 3x3
+convolution after it smooths, and its backward pass costs a fraction of bilinear's on a CPU)
+and merges the skip connection of each level. The head predicts the three class logits plus
+``full_res`` refinement features at half resolution; they are upsampled bilinearly and a
+1x1 convolution adds a correction from a thin full-resolution branch (one 3x3 convolution of
+the input), so jaws a few pixels wide keep their outline without any wide feature map at the
+input resolution. About 60k parameters; a 320x240 frame costs about 15 ms on one core.
+Training and inference run in ``channels_last`` memory order (15-25 % faster on a CPU).
 """
 
 from __future__ import annotations
@@ -69,15 +74,14 @@ class ToolNet(nn.Module):
         self.dec3 = _sep(w3 + w2, w2)
         self.dec2 = _sep(w2 + w1, w1)
         self.dec1 = _sep(w1 + w0, w0)
+        self.head = nn.Conv2d(w0, N_CLASSES + config.full_res, 1)
         if config.full_res:  # thin parts (jaws) need the input resolution, not half of it
-            self.full = _conv_bn(config.in_channels, config.full_res)
-            self.fuse = nn.Sequential(nn.Conv2d(w0 + config.full_res, w0, 1, bias=False), nn.BatchNorm2d(w0),
-                                      nn.ReLU(inplace=True))
-        self.head = nn.Conv2d(w0, N_CLASSES, 1)
+            self.full = nn.Sequential(nn.Conv2d(config.in_channels, config.full_res, 3, 1, 1), nn.ReLU(inplace=True))
+            self.fuse = nn.Conv2d(2 * config.full_res + N_CLASSES, N_CLASSES, 1)
 
     @staticmethod
     def _up(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
-        return F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
+        return F.interpolate(x, size=like.shape[-2:], mode="nearest")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         a = self.enc1(x)
@@ -87,9 +91,31 @@ class ToolNet(nn.Module):
         c = self.dec3(torch.cat([self._up(d, c), c], 1))
         b = self.dec2(torch.cat([self._up(c, b), b], 1))
         a = self.dec1(torch.cat([self._up(b, a), a], 1))
-        if self.config.full_res:
-            return self.head(self.fuse(torch.cat([self._up(a, x), self.full(x)], 1)))
-        return self._up(self.head(a), x)
+        h = F.interpolate(self.head(a), size=x.shape[-2:], mode="bilinear", align_corners=False)
+        if not self.config.full_res:
+            return h
+        return h[:, :N_CLASSES] + self.fuse(torch.cat([h, self.full(x)], 1))
+
+
+def fused_for_inference(net: ToolNet) -> ToolNet:
+    """A copy of ``net`` in eval mode with every BatchNorm folded into the convolution before it.
+
+    The same outputs (to float rounding), one operation less per layer; ``channels_last``.
+    The copy is for inference only (its state dict no longer matches :class:`NetConfig`).
+    """
+    import copy
+
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    fused = copy.deepcopy(net).eval()
+    for module in fused.modules():
+        if not isinstance(module, nn.Sequential):
+            continue
+        for i in range(len(module) - 1):
+            conv, bn = module[i], module[i + 1]
+            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                module[i], module[i + 1] = fuse_conv_bn_eval(conv, bn), nn.Identity()
+    return fused.to(memory_format=torch.channels_last)
 
 
 def count_parameters(net: nn.Module) -> int:

@@ -5,16 +5,23 @@ reads the background channel, the stored frame size). :meth:`Segmenter.predict` 
 stored-size RGB frame (and the video's background when the model reads it) and returns
 per-tool masks at the stored size, tips and scores:
 
-- class probabilities are computed at the work size and resized bilinearly to the stored
-  size; a pixel belongs to the tool whose probability is highest (background included);
+- class probabilities are computed at the work size (the network with its BatchNorms folded
+  into the convolutions, :func:`~labeltool.learn.net.fused_for_inference`) and resized
+  bilinearly to the stored size; a pixel belongs to the tool whose probability is highest
+  (background included);
 - **clean-up**: connected parts smaller than ``min_area_frac`` of the frame, or under a
   tenth of the tool's largest part, are dropped (a tool cut in two by the other keeps both
   halves);
-- **score** = mean winning probability over the mask, times a size factor for tiny masks;
-  the **uncertainty** the sampler reads is ``1 - score`` (plus disagreement with the
-  previous frame, which every proposer flags as ``iou_prev``);
+- **score** = mean winning probability over the tool's work-size mask, times a size factor
+  for tiny masks (a tool not found scores ``1 -`` its highest probability anywhere: a sure
+  absence scores high); the sampler's ``--rank uncertainty`` reads ``1 - score`` together
+  with the disagreement with the previous frame that every proposer flags (``iou_prev``,
+  ``tip_jump_px``; :func:`labeltool.sample.strata.frame_difficulty`);
 - **tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's
   lengths scale with the width), mapped to stored pixels.
+
+Every step works on whole arrays (no per-pixel Python): about 5 ms per 640x480 frame on top
+of the network's forward pass.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ import cv2
 import numpy as np
 
 from labeltool.learn.features import background_difference, input_array, to_work
-from labeltool.learn.net import CLASS_OF_TOOL, ToolNet
+from labeltool.learn.net import CLASS_OF_TOOL, ToolNet, fused_for_inference
 from labeltool.propose.tips import DEFAULT_TIP_RULE, mask_to_tip_xy
 
 MIN_AREA_FRAC = 0.0008  # 0.08 % of the frame (245 px at 640x480)
@@ -39,15 +46,30 @@ class ToolPrediction:
 
 
 def clean_mask(mask: np.ndarray, min_area_px: int) -> np.ndarray:
-    """Drop parts smaller than ``min_area_px`` or a tenth of the largest part."""
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return mask.astype(bool)
+    """Drop parts smaller than ``min_area_px`` or a tenth of the largest part.
+
+    The connected parts are labelled inside the mask's bounding box only (a tool covers a
+    small part of the frame).
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return np.zeros(mask.shape, bool)
+    cols = np.flatnonzero(mask.any(axis=0))
+    box = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask[box].astype(np.uint8), connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
-    keep_min = max(min_area_px, int(0.1 * areas.max()))
     keep = np.zeros(n, bool)
-    keep[1:] = areas >= keep_min
-    return keep[lab]
+    keep[1:] = areas >= max(min_area_px, int(0.1 * areas.max()))
+    out = np.zeros(mask.shape, bool)
+    out[box] = keep[lab]
+    return out
+
+
+def class_masks(prob: np.ndarray) -> dict[int, np.ndarray]:
+    """``{class: (h, w) bool}`` where that tool class has the highest of the ``(3, h, w)``
+    probabilities (ties as ``argmax``: the lower class wins), without an ``argmax`` pass."""
+    bg, left, right = prob[0], prob[1], prob[2]
+    return {1: (left > bg) & (left >= right), 2: (right > bg) & (right > left)}
 
 
 class Segmenter:
@@ -55,7 +77,7 @@ class Segmenter:
 
     def __init__(self, net: ToolNet, *, work_wh: tuple[int, int], background: bool,
                  size_wh: tuple[int, int] | None = None, tip_rule: str = DEFAULT_TIP_RULE) -> None:
-        self.net = net.eval()
+        self.net = fused_for_inference(net)
         self.work_wh = (int(work_wh[0]), int(work_wh[1]))
         self.background = bool(background)
         self.size_wh = None if size_wh is None else (int(size_wh[0]), int(size_wh[1]))
@@ -71,7 +93,7 @@ class Segmenter:
             if background is None:
                 raise ValueError("this model reads the video's background; pass background= (median_background)")
             bg = background_difference(work, background)
-        x = torch.from_numpy(input_array(work, bg)[None])
+        x = torch.from_numpy(input_array(work, bg)[None]).contiguous(memory_format=torch.channels_last)
         with torch.inference_mode():
             return self.net(x)[0].softmax(0).numpy()
 
@@ -82,24 +104,26 @@ class Segmenter:
         return self.from_probabilities(prob, (h, w))
 
     def from_probabilities(self, prob: np.ndarray, size_hw: tuple[int, int]) -> dict[str, ToolPrediction]:
+        """Masks, tips and scores at ``size_hw`` from ``(3, h, w)`` work-size probabilities."""
         h, w = size_hw
         ph, pw = prob.shape[1:]
-        full = cv2.resize(np.ascontiguousarray(prob.transpose(1, 2, 0)), (w, h), interpolation=cv2.INTER_LINEAR)
-        winner = full.argmax(axis=2)
-        conf = full.max(axis=2)
+        full = class_masks(np.stack([cv2.resize(np.ascontiguousarray(p), (w, h), interpolation=cv2.INTER_LINEAR)
+                                     for p in prob]))
+        small_masks = class_masks(prob)
         min_area = max(1, int(MIN_AREA_FRAC * h * w))
-        small_winner = prob.argmax(axis=0)
+        min_area_small = max(1, int(MIN_AREA_FRAC * ph * pw))
         out: dict[str, ToolPrediction] = {}
         for tool, cls in CLASS_OF_TOOL.items():
-            mask = clean_mask(winner == cls, min_area)
-            if not mask.any():
-                out[tool] = ToolPrediction(mask=None, tip_xy=None, score=float(1.0 - prob[cls].max()))
+            mask = clean_mask(full[cls], min_area)
+            area = int(np.count_nonzero(mask))
+            if not area:
+                out[tool] = ToolPrediction(mask=None, tip_xy=None, score=round(float(1.0 - prob[cls].max()), 4))
                 continue
-            area = int(mask.sum())
-            score = float(conf[mask].mean()) * min(1.0, area / (4.0 * min_area))
-            small = clean_mask(small_winner == cls, max(1, int(MIN_AREA_FRAC * ph * pw)))
-            tip = mask_to_tip_xy(small if small.any() else cv2.resize(mask.astype(np.uint8), (pw, ph)) > 0,
-                                 tool, self.tip_rule)
+            small = clean_mask(small_masks[cls], min_area_small)
+            if not small.any():  # a thin tool that only the full size resolves
+                small = cv2.resize(mask.astype(np.uint8), (pw, ph)) > 0
+            score = float(prob[cls][small].mean()) * min(1.0, area / (4.0 * min_area))
+            tip = mask_to_tip_xy(small, tool, self.tip_rule)
             if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
                 tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
             out[tool] = ToolPrediction(mask=mask, tip_xy=tip, score=round(score, 4))

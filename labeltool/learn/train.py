@@ -33,6 +33,7 @@ class TrainFrame:
     rgb: np.ndarray                 # (h, w, 3) uint8
     labels: np.ndarray              # (h, w) uint8: 0 background, 1 left, 2 right
     background: np.ndarray | None   # (h, w) float32 in [0, 1], or None
+    weight: np.ndarray | None = None  # (h, w) float32 loss weights (features.loss_weights), None: all 1
     video: str = ""
     frame_index: int = -1
 
@@ -44,6 +45,9 @@ class TrainConfig:
     lr: float = 4e-3
     weight_decay: float = 1e-4
     dice_weight: float = 1.0
+    tool_weight: float = 3.0        # loss weight of a tool pixel (background: 1)
+    tip_weight: float = 5.0         # added within tip_radius_px of a curated tip
+    tip_radius_px: float = 10.0     # at the work size (20 px in a 640x480 frame)
     crop_wh: tuple[int, int] = (224, 168)
     work_wh: tuple[int, int] = DEFAULT_WORK_WH
     background: bool = False
@@ -70,24 +74,27 @@ class TrainReport:
 def _batch(rng: np.random.Generator, frames: Sequence[TrainFrame], cfg: TrainConfig, aug: AugmentConfig):
     import torch
 
-    xs, ys = [], []
+    xs, ys, ws = [], [], []
     pos = position_channels(cfg.work_wh)
     for i in rng.integers(0, len(frames), size=cfg.batch_size):
         f = frames[int(i)]
-        rgb, bg, labels, (x0, y0) = augment(rng, f.rgb, f.background if cfg.background else None, f.labels,
-                                            cfg.crop_wh, aug)
-        x = input_array(rgb, bg)
-        h, w = labels.shape
+        s = augment(rng, f.rgb, f.background if cfg.background else None, f.labels, cfg.crop_wh, aug,
+                    weight=f.weight if f.weight is not None else np.ones(f.labels.shape, np.float32))
+        x = input_array(s.rgb, s.background)
+        h, w = s.labels.shape
+        x0, y0 = s.offset_xy
         x[3:5] = pos[:, y0:y0 + h, x0:x0 + w]  # where the crop lies in the work image
         xs.append(x)
-        ys.append(labels)
-    return torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.int64))
+        ys.append(s.labels)
+        ws.append(s.weight)
+    return (torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.int64)),
+            torch.from_numpy(np.stack(ws)))
 
 
-def _loss(logits, target, dice_weight: float):
+def _loss(logits, target, weight, dice_weight: float):
     from torch.nn import functional as F
 
-    ce = F.cross_entropy(logits, target)
+    ce = (F.cross_entropy(logits, target, reduction="none") * weight).sum() / weight.sum()
     if dice_weight <= 0:
         return ce
     prob = logits.softmax(1)
@@ -119,14 +126,14 @@ def train_net(
         from labeltool.learn.features import in_channels
 
         net = ToolNet(NetConfig(in_channels=in_channels(cfg.background), widths=cfg.widths, full_res=cfg.full_res))
-        net.train()
+        net = net.to(memory_format=torch.channels_last).train()
         opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.steps, pct_start=0.15)
         report = TrainReport()
         t0 = time.perf_counter()
         for step in range(cfg.steps):
-            x, y = _batch(rng, frames, cfg, augment_cfg or AugmentConfig())
-            loss = _loss(net(x), y, cfg.dice_weight)
+            x, y, weight = _batch(rng, frames, cfg, augment_cfg or AugmentConfig())
+            loss = _loss(net(x.contiguous(memory_format=torch.channels_last)), y, weight, cfg.dice_weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

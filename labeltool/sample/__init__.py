@@ -9,14 +9,8 @@ and :mod:`~labeltool.sample.assign`.
 from labeltool.sample.allocate import Candidate, allocate_seats, pick_videos, split_videos
 from labeltool.sample.assign import AssignResult, assign_videos, lpt_assign, reassign_video
 from labeltool.sample.frames import FramePick, pick_frames
-from labeltool.sample.service import (
-    SampleError,
-    SampleOptions,
-    SamplePlan,
-    plan_sample,
-    run_sample,
-    write_plan,
-)
+from labeltool.sample.plan import SampleError, SampleOptions, SamplePlan
+from labeltool.sample.service import plan_sample, run_sample, write_plan
 from labeltool.sample.strata import Difficulty, ProposalSignal, quantile_bins, signals_to_difficulty
 
 __all__ = [

@@ -10,14 +10,18 @@ With a cap of ``C`` frames per video and a hard fraction ``h``:
   (hard frames cluster in time; neighbours teach little). When the gap rule runs out of
   frames, the rest are taken without it; frames with no proposal are never "hard".
 - Without a cap, or with a cap of at least ``N``, every frame is selected (``spread``).
+
+:func:`rank_frames` is that "hardest first, with a gap" rule on its own; ``labeltool sample
+--rank uncertainty`` (:mod:`labeltool.sample.uncertainty`) uses it on a model's uncertainty.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-SPREAD, HARD = "spread", "hard"
+SPREAD, HARD, UNCERTAIN = "spread", "hard", "uncertain"
+MIN_GAP = 2  # frames closer than this to a frame already taken are taken only when nothing else is left
 
 
 @dataclass(frozen=True)
@@ -35,13 +39,34 @@ def spread_indices(n_frames: int, k: int) -> list[int]:
     return sorted({int((i + 0.5) * n_frames / k) for i in range(k)})
 
 
+def rank_frames(values: Mapping[int, float | None], n: int, *, skip: Iterable[int] = (),
+                min_gap: int = MIN_GAP) -> list[int]:
+    """Up to ``n`` frame indices, highest value first (ties: lower index first).
+
+    Frames in ``skip`` and frames without a value are never taken; a frame closer than
+    ``min_gap`` to one already taken is taken only when the others have run out.
+    """
+    skipped = set(skip)
+    ranked = sorted((i for i, v in values.items() if v is not None and i not in skipped),
+                    key=lambda i: (-float(values[i]), i))
+    taken: list[int] = []
+    for use_gap in (True, False):
+        for i in ranked:
+            if len(taken) >= n:
+                return taken
+            if i in taken or (use_gap and any(abs(i - j) < min_gap for j in taken)):
+                continue
+            taken.append(i)
+    return taken
+
+
 def pick_frames(
     n_frames: int,
     frame_difficulty: Mapping[int, float | None],
     *,
     cap: int | None,
     hard_fraction: float = 0.3,
-    min_gap: int = 2,
+    min_gap: int = MIN_GAP,
 ) -> list[FramePick]:
     """Frames to annotate in one video, sorted by frame index."""
     if not 0.0 <= hard_fraction <= 1.0:
@@ -53,14 +78,5 @@ def pick_frames(
         return [FramePick(i, SPREAD, diff.get(i)) for i in range(n_frames)]
     n_hard = int(round(hard_fraction * cap))
     chosen = {i: SPREAD for i in spread_indices(n_frames, cap - n_hard)}
-    ranked = sorted((i for i, v in diff.items() if v is not None), key=lambda i: (-diff[i], i))
-    hard: list[int] = []
-    for use_gap in (True, False):
-        for i in ranked:
-            if len(hard) >= n_hard:
-                break
-            if i in chosen or (use_gap and any(abs(i - j) < min_gap for j in hard)):
-                continue
-            hard.append(i)
-            chosen[i] = HARD
+    chosen.update({i: HARD for i in rank_frames(diff, n_hard, skip=chosen, min_gap=min_gap)})
     return [FramePick(i, chosen[i], diff.get(i)) for i in sorted(chosen)]

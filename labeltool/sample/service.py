@@ -10,19 +10,21 @@ or not, excluded ones included, each with its stratum and a reason dict), one
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from typing import Any
-
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from labeltool.record import LabelStatus
 from labeltool.sample.allocate import Candidate, pick_videos, split_videos
 from labeltool.sample.frames import FramePick, pick_frames
+from labeltool.sample.plan import (
+    SampleError,
+    SampleOptions,
+    SamplePlan,
+    VideoDecision,
+    default_batch_name,
+)
 from labeltool.sample.strata import (
     FACTORS,
-    Difficulty,
     ProposalSignal,
     choose_levels,
     quantile_bins,
@@ -30,99 +32,9 @@ from labeltool.sample.strata import (
     signals_to_frame_difficulty,
     stratum_key,
 )
-from labeltool.store import Store, StoreError
+from labeltool.store import Store
 from labeltool.store.models import Frame, FrameSelection, Label, Proposal, Run, SamplingDecision, Video
-
-EXCLUDED = "excluded"
-
-
-class SampleError(StoreError):
-    """A sampling request that cannot be met; the message says what to change."""
-
-
-@dataclass(frozen=True)
-class SampleOptions:
-    n: int = 15
-    n_val: int = 5
-    seed: int = 0
-    exclude: tuple[str, ...] = ()
-    n_bins: int = 3
-    levels: tuple[str, ...] | None = None  # None: choose_levels decides ("auto")
-    frames_per_video: int | None = 100     # None: every frame
-    hard_fraction: float = 0.3
-    proposer: str | None = None            # None: the latest proposal of any proposer
-    include_picked: bool = False           # consider videos picked by an earlier batch again
-    batch: str | None = None
-
-    def check(self) -> None:
-        if self.n < 1:
-            raise SampleError(f"--n must be at least 1, got {self.n}")
-        if not 0 <= self.n_val < self.n:
-            raise SampleError(
-                f"--val must lie in 0..{self.n - 1} (fewer than --n {self.n}) so that training "
-                f"keeps at least one video; got {self.n_val}"
-            )
-        if self.n_bins < 1:
-            raise SampleError(f"--bins must be at least 1, got {self.n_bins}")
-        if self.frames_per_video is not None and self.frames_per_video < 1:
-            raise SampleError("--frames-per-video must be at least 1, or 0 for every frame")
-        if not 0.0 <= self.hard_fraction <= 1.0:
-            raise SampleError(f"--hard-fraction must lie in [0, 1], got {self.hard_fraction}")
-        if self.levels is not None and any(f not in FACTORS for f in self.levels):
-            raise SampleError(f"--strata factors must come from {', '.join(FACTORS)}")
-
-
-@dataclass
-class VideoDecision:
-    video_id: int
-    name: str
-    skill: str | None
-    surgeon: str | None
-    frame_count: int
-    difficulty: Difficulty
-    bin: str = "-"
-    stratum: str = EXCLUDED
-    picked: bool = False
-    split: str | None = None
-    excluded: str | None = None
-    reason: dict[str, Any] = field(default_factory=dict)
-    frames: list[FramePick] = field(default_factory=list)
-
-    @property
-    def decision(self) -> str:
-        return self.split if self.picked else (EXCLUDED if self.excluded else "not picked")
-
-
-@dataclass
-class SamplePlan:
-    batch: str
-    options: SampleOptions
-    levels: tuple[str, ...]
-    split_levels: tuple[str, ...]
-    bin_edges: list[float]
-    seats: dict[str, int]
-    decisions: list[VideoDecision]
-
-    @property
-    def picked(self) -> list[VideoDecision]:
-        return [d for d in self.decisions if d.picked]
-
-    def table(self) -> list[dict[str, Any]]:
-        """One plain row per video (the ``--dry-run`` table and ``--json`` output)."""
-        return [
-            {
-                "video": d.name, "skill": d.skill, "surgeon": d.surgeon,
-                "difficulty": d.difficulty.to_dict()["difficulty"], "bin": d.bin,
-                "stratum": d.stratum, "decision": d.decision,
-                "frames": len(d.frames), "hard_frames": sum(f.reason == "hard" for f in d.frames),
-                "why": d.reason.get("why", ""),
-            }
-            for d in self.decisions
-        ]
-
-
-def default_batch_name(seed: int) -> str:
-    return f"sample-s{seed}-{datetime.now(UTC):%Y%m%d-%H%M%S}"
+from labeltool.store.runs import runs_of
 
 
 # -- reads ----------------------------------------------------------------------------------
@@ -147,9 +59,11 @@ def picked_batches(session: Session) -> dict[int, str]:
 
 
 def load_proposal_signals(
-    session: Session, video_ids: list[int], *, proposer: str | None = None, progress: bool = False
+    session: Session, video_ids: list[int], *, proposer: str | None = None, run_ids: list[int] | None = None,
+    progress: bool = False,
 ) -> dict[int, list[ProposalSignal]]:
-    """The latest proposal per (frame, tool) of each video, as difficulty signals.
+    """The latest proposal per (frame, tool) of each video (of ``proposer``, or of the runs
+    ``run_ids``, when given), as difficulty signals.
 
     Only the score and the payload's ``flags`` are read (not the masks), one video at a time.
     """
@@ -163,6 +77,8 @@ def load_proposal_signals(
         )
         if proposer is not None:
             q = q.join(Run, Run.id == Proposal.run_id).where(Run.proposer == proposer)
+        if run_ids is not None:
+            q = q.where(Proposal.run_id.in_(run_ids))
         latest: dict[tuple[int, str], ProposalSignal] = {}
         for index, tool, score, flags in session.execute(q):
             latest[(index, tool)] = ProposalSignal.from_flags(
@@ -286,10 +202,21 @@ def _progress(items: list, enabled: bool, desc: str):  # list or tqdm
 
 
 # -- writes ---------------------------------------------------------------------------------
+def check_new_batch(session: Session, batch: str) -> None:
+    used = session.scalar(select(SamplingDecision.id).where(SamplingDecision.batch == batch).limit(1)) or \
+        session.scalar(select(FrameSelection.id).where(FrameSelection.batch == batch).limit(1))
+    if used:
+        raise SampleError(f"sampling batch {batch!r} already exists; choose another --batch")
+
+
+def frame_ids_by_index(session: Session, video_id: int) -> dict[int, int]:
+    """``{stored index: frame_id}`` of a video's frames."""
+    return {int(i): int(f) for i, f in session.execute(select(Frame.index, Frame.id).where(Frame.video_id == video_id))}
+
+
 def write_plan(session: Session, plan: SamplePlan) -> None:
     """Store the plan's decisions, frame selections and splits (caller owns the transaction)."""
-    if session.scalar(select(SamplingDecision.id).where(SamplingDecision.batch == plan.batch).limit(1)):
-        raise SampleError(f"sampling batch {plan.batch!r} already exists; choose another --batch")
+    check_new_batch(session, plan.batch)
     for d in plan.decisions:
         session.add(
             SamplingDecision(
@@ -298,14 +225,37 @@ def write_plan(session: Session, plan: SamplePlan) -> None:
             )
         )
     for d in plan.picked:
-        ids = dict(session.execute(select(Frame.index, Frame.id).where(Frame.video_id == d.video_id)).all())
-        session.add_all(
-            FrameSelection(batch=plan.batch, frame_id=ids[f.frame_index], reason=f.reason, difficulty=f.difficulty)
-            for f in d.frames
-            if f.frame_index in ids
-        )
+        write_frame_selections(session, plan.batch, d.video_id, d.frames, check=False)
         session.get(Video, d.video_id).split = d.split
     session.flush()
+
+
+def write_frame_selections(session: Session, batch: str, video_id: int, picks: list[FramePick], *,
+                           check: bool = True) -> None:
+    """One ``FrameSelection`` of ``batch`` per pick (``check``: refuse a batch name used before)."""
+    if check:
+        check_new_batch(session, batch)
+    ids = frame_ids_by_index(session, video_id)
+    session.add_all(FrameSelection(batch=batch, frame_id=ids[f.frame_index], reason=f.reason, difficulty=f.difficulty)
+                    for f in picks if f.frame_index in ids)
+    session.flush()
+
+
+# -- reads for --rank uncertainty -----------------------------------------------------------
+def model_run_ids(session: Session, model_id: int, kind: str) -> list[int]:
+    """Runs that proposed with the registered model ``model_id`` (of proposer ``kind``), oldest first."""
+    entry = f"model:{model_id}"
+    return sorted(r.id for r in runs_of(session, kind) if ((r.model_ids or {}).get(kind) or {}).get("id") == entry)
+
+
+def lane_statuses(session: Session, video_id: int, lane: int = 0) -> dict[int, dict[str, str]]:
+    """``{stored index: {tool: status}}`` of a video's current labels in ``lane``."""
+    out: dict[int, dict[str, str]] = {}
+    rows = session.execute(select(Frame.index, Label.tool, Label.status).join(Frame, Frame.id == Label.frame_id)
+                           .where(Frame.video_id == video_id, Label.lane == lane))
+    for index, tool, status in rows:
+        out.setdefault(int(index), {})[tool] = status
+    return out
 
 
 def run_sample(store: Store, options: SampleOptions, *, dry_run: bool = False, progress: bool = False) -> SamplePlan:

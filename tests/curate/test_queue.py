@@ -42,8 +42,9 @@ def test_frame_hardness_is_the_samplers_frame_difficulty(signals, selected, expe
         assert frame_hardness(signals) == pytest.approx(signals_to_frame_difficulty(signals)[0])
 
 
-def _item(index, selected=False, hard=0.0, left=None, right=None):
-    return FrameItem(index=index, frame_id=index + 100, selected=selected, hardness=hard, status={"left": left, "right": right})
+def _item(index, selected=False, hard=0.0, left=None, right=None, newest=False):
+    return FrameItem(index=index, frame_id=index + 100, selected=selected, hardness=hard,
+                     status={"left": left, "right": right}, newest=newest)
 
 
 def test_queue_order_puts_selected_frames_first_then_the_hardest():
@@ -54,6 +55,13 @@ def test_queue_order_puts_selected_frames_first_then_the_hardest():
     assert next_unfinished(items).index == 1
     assert next_unfinished(items, current_index=1).index == 2
     assert next_unfinished([_item(0, left="accepted", right="rejected")]) is None
+
+
+def test_the_newest_batch_comes_before_older_selections():
+    # frames 1 and 3 from the first batch, 5 and 6 from a later one (e.g. --rank uncertainty)
+    items = [_item(1, selected=True, hard=0.9), _item(3, selected=True, hard=0.2), _item(4, hard=0.99),
+             _item(5, selected=True, hard=0.3, newest=True), _item(6, selected=True, hard=0.6, newest=True)]
+    assert [it.index for it in queue_order(items)] == [6, 5, 1, 3, 4]
 
 
 def test_residents_see_their_assignments_sampled_first(ui_store, users):

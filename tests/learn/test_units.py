@@ -7,9 +7,9 @@ import pytest
 
 from labeltool.learn.augment import AugmentConfig, augment, geometric
 from labeltool.learn.checkpoint import checkpoint_bytes, load_segmenter
-from labeltool.learn.features import background_indices, input_array, label_map, median_background
-from labeltool.learn.net import NetConfig, ToolNet
-from labeltool.learn.predict import clean_mask
+from labeltool.learn.features import background_indices, input_array, label_map, loss_weights, median_background
+from labeltool.learn.net import NetConfig, ToolNet, fused_for_inference
+from labeltool.learn.predict import class_masks, clean_mask
 from labeltool.learn.validation import holdout_split, score_predictions
 from labeltool.record import LabelRecord, LabelStatus
 from labeltool.store.models_registry import ModelError
@@ -38,8 +38,9 @@ def test_a_flip_swaps_left_and_right_labels():
     labels = label_map({"left": left, "right": right}, (64, 48))
     rgb = np.zeros((48, 64, 3), np.uint8)
     no_warp = AugmentConfig(flip=1.0, rotate_deg=0.0, scale=(1.0, 1.0), shift_frac=0.0)
-    _, _, flipped, offset = geometric(rng, rgb, None, labels, (64, 48), no_warp)
-    assert offset == (0, 0)
+    sample = geometric(rng, rgb, None, labels, (64, 48), no_warp)
+    flipped = sample.labels
+    assert sample.offset_xy == (0, 0) and sample.weight is None
     assert (flipped[:, -5:] == 2).all(), "the left tool, now on the right, is the right tool"
     assert (flipped[:10, :6] == 1).all()
 
@@ -48,11 +49,13 @@ def test_augment_is_deterministic_for_a_seed_and_keeps_shapes():
     rgb = np.random.default_rng(1).integers(0, 255, (48, 64, 3), dtype=np.uint8)
     labels = label_map(dict(zip(("left", "right"), _two_tools())), (64, 48))
     bg = np.zeros((48, 64), np.float32)
-    a = augment(np.random.default_rng(5), rgb, bg, labels, (40, 30))
-    b = augment(np.random.default_rng(5), rgb, bg, labels, (40, 30))
-    assert a[0].shape == (30, 40, 3) and a[1].shape == (30, 40) and a[2].shape == (30, 40)
-    assert np.array_equal(a[0], b[0]) and np.array_equal(a[2], b[2]) and a[3] == b[3]
-    assert set(np.unique(a[2])) <= {0, 1, 2}
+    weight = np.ones((48, 64), np.float32)
+    a = augment(np.random.default_rng(5), rgb, bg, labels, (40, 30), weight=weight)
+    b = augment(np.random.default_rng(5), rgb, bg, labels, (40, 30), weight=weight)
+    assert a.rgb.shape == (30, 40, 3) and a.background.shape == (30, 40) and a.labels.shape == (30, 40)
+    assert a.weight.shape == (30, 40) and np.allclose(a.weight, 1.0), "weights warp with the labels"
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.labels, b.labels) and a.offset_xy == b.offset_xy
+    assert set(np.unique(a.labels)) <= {0, 1, 2}
 
 
 def test_input_channels_and_background():
@@ -113,3 +116,42 @@ def test_checkpoint_round_trip_and_refusals():
     torch.save({"model": "something else"}, other)
     with pytest.raises(ModelError, match="not a labeltool learned model"):
         load_segmenter(other.getvalue())
+    older = __import__("io").BytesIO()
+    payload = torch.load(__import__("io").BytesIO(blob), weights_only=True)
+    torch.save({**payload, "version": 1}, older)
+    with pytest.raises(ModelError, match="older labeltool.*train it again"):
+        load_segmenter(older.getvalue())
+
+
+def test_loss_weights_count_tools_and_the_tip_neighbourhood():
+    labels = np.zeros((20, 30), np.uint8)
+    labels[5:10, :12] = 1
+    w = loss_weights(labels, [(11.0, 7.0), None], tool_weight=3.0, tip_weight=5.0, tip_radius_px=2.0)
+    assert w.dtype == np.float32 and w[0, 29] == 1.0 and w[6, 0] == 3.0
+    assert w[7, 11] == 8.0 and w[7, 13] == 6.0, "within the radius: +5, on the tool or not"
+    assert w[7, 14] == 1.0
+    assert np.array_equal(loss_weights(labels, [], tool_weight=1.0, tip_weight=5.0, tip_radius_px=2.0),
+                          np.ones((20, 30), np.float32))
+
+
+def test_class_masks_equal_argmax_ties_included():
+    rng = np.random.default_rng(2)
+    prob = rng.integers(0, 4, (3, 30, 40)).astype(np.float32)  # many exact ties
+    masks = class_masks(prob)
+    winner = prob.argmax(0)
+    assert np.array_equal(masks[1], winner == 1) and np.array_equal(masks[2], winner == 2)
+
+
+def test_fused_network_gives_the_same_probabilities():
+    import torch
+
+    torch.manual_seed(1)
+    net = ToolNet(NetConfig(in_channels=5, widths=(4, 8, 8, 8), full_res=4))
+    net.train()
+    net(torch.randn(2, 5, 24, 32))  # move the BatchNorm statistics off their defaults
+    net.eval()
+    x = torch.randn(1, 5, 24, 32)
+    with torch.inference_mode():
+        ref, fused = net(x), fused_for_inference(net)(x)
+    assert torch.allclose(ref, fused, atol=1e-4)
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules()), "the original is left as it was"
