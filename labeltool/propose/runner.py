@@ -28,11 +28,11 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from labeltool import __version__
-from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
+from labeltool.propose.base import FrameLabels, Proposer, VideoInfo, sample_indices
 from labeltool.store import Store, claims, runs
 from labeltool.store.labels import apply_proposal
 from labeltool.store.runs import run_frames_count
-from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, get_video, list_videos
+from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, frame_jpegs_at, get_video, list_videos
 
 if TYPE_CHECKING:
     from labeltool.store.models import Run, Video, WorkClaim
@@ -150,6 +150,14 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
             yield ids[fid], decode_jpeg_rgb(blobs[fid])
 
 
+def video_sample(store: Store, video_id: int, frame_count: int, size: int) -> list[tuple[int, np.ndarray]]:
+    """``(index, rgb)`` of ``size`` stored frames spread over the whole video (decoded outside
+    the read transaction)."""
+    wanted = sample_indices(frame_count, size)
+    rows = store.read(lambda s: frame_jpegs_at(s, video_id, wanted))
+    return [(index, decode_jpeg_rgb(jpeg)) for index, jpeg in rows]
+
+
 def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) -> list[str]:
     def _tx(session: Session) -> list[str]:
         results = [apply_proposal(session, rec, frame_id=frame_id, run_id=run_id) for rec in labels.values()]
@@ -203,6 +211,8 @@ def run_proposer(
             video = videos_by_id[claim.video_id]
             todo = store.read(lambda s, vid=video.id: frames_to_do(s, run_id, vid))
             info = _info(video)
+            if proposer.video_sample_size and todo:
+                proposer.prepare_video(info, video_sample(store, video.id, video.frame_count, proposer.video_sample_size))
             for block in _contiguous(todo):
                 if max_frames is not None and summary.frames_done >= max_frames:
                     break

@@ -172,6 +172,14 @@ def frame_jpegs(session: Session, frame_ids: list[int]) -> dict[int, bytes]:
     return {int(fid): jpeg for fid, jpeg in rows}
 
 
+def frame_jpegs_at(session: Session, video_id: int, indices: Sequence[int]) -> list[tuple[int, bytes]]:
+    """``(stored index, JPEG bytes)`` of a video's frames at ``indices``, in index order (one query)."""
+    rows = session.execute(
+        select(Frame.index, FrameImage.jpeg).join(FrameImage, FrameImage.frame_id == Frame.id)
+        .where(Frame.video_id == video_id, Frame.index.in_(list(indices))).order_by(Frame.index))
+    return [(int(index), jpeg) for index, jpeg in rows]
+
+
 def decode_jpeg_rgb(jpeg: bytes) -> np.ndarray:
     """JPEG bytes → ``(H, W, 3)`` uint8 RGB."""
     rgb = bytes_to_rgb(jpeg)
