@@ -88,7 +88,6 @@ class Scene:
 
         from labeltool.store.labels import save_label
         from labeltool.store.models import Label, Model
-        from tests.export.builders import gt_record
 
         chosen = {}
 
@@ -101,7 +100,7 @@ class Scene:
                 for j in idx:
                     fid, _, src = frames[j]
                     for t in range(2):
-                        rec = gt_record(self.gt[name], src, t)
+                        rec = self.gt[name].label_record(src, t)
                         existing = session.scalar(select_label(fid, rec.tool))
                         if existing is not None:
                             session.delete(existing)
@@ -225,6 +224,7 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
     train_s = time.perf_counter() - t0
     run_id, fps = _run_proposer(scene, "learned", model=model.id, store=scene.store)
     learned = _stored_predictions(scene, run_id)
+    predict_fps = _segmenter_fps(scene, model.id, frames["unseen"])
     forest = forest_cls.train(scene, curated)
     image = lambda fid: scene.store.read(lambda s: frame_rgb(s, fid))  # noqa: E731
     rf_predict = lambda name, fid, j: forest.predict(cached_features(fid, image), (480, 640))  # noqa: E731
@@ -242,10 +242,39 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
         ]
     rows += [Row("learn", f"k={k}: labeltool train --kind learned", train_s, "s", baseline=forest.train_s,
                  baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s"),
+             Row("learn", f"k={k}: learned inference, one 640x480 frame to masks, tips, scores (1 core)",
+                 predict_fps, "frames/s", note="target >= 20; Segmenter.predict, median of the frames"),
              Row("learn", f"k={k}: learned end to end into the store (1 core)", fps, "frames/s",
-                 note="target >= 20")]
+                 note="decode, predict, flags, SQLite writes")]
     _show(rows)
     return rows
+
+
+def _segmenter_fps(scene: Scene, model_id: int, frames: list) -> float:
+    """Frames/s of :meth:`Segmenter.predict` alone on one torch and OpenCV thread (median per frame)."""
+    import cv2
+    import torch
+
+    from labeltool.learn.checkpoint import load_segmenter
+    from labeltool.store.models_registry import model_weights
+    from labeltool.store.videos import frame_rgb
+
+    segmenter = load_segmenter(scene.store.read(lambda s: model_weights(s, model_id)))
+    images = [scene.store.read(lambda s, fid=fid: frame_rgb(s, fid)) for _, fid, _, _ in frames[:40]]
+    threads, cv_threads = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    try:
+        segmenter.predict(images[0])  # warm-up
+        times = []
+        for rgb in images:
+            t0 = time.perf_counter()
+            segmenter.predict(rgb)
+            times.append(time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(threads)
+        cv2.setNumThreads(cv_threads)
+    return 1.0 / float(np.median(times))
 
 
 def _show(rows: list[Row]) -> None:

@@ -2,7 +2,10 @@
 
 scikit-learn ``RandomForestClassifier`` on ``skimage.feature.multiscale_basic_features`` of
 the RGB and CIE Lab channels at 320x240 (intensity, edges and texture at the default sigmas 0.5-16), tool
-vs background. Training pixels: up to 20,000 per curated frame, half tool half background.
+vs background. Training pixels: up to 20,000 per curated frame, half tool half background,
+and at most :data:`MAX_PIXELS` in all (60 frames at k = 20 share them: 1,666 each; the
+forest's fit grows faster than linearly with the pixels, and ilastik users train on sparse
+strokes, not on whole frames).
 Left/right: connected parts of the predicted tool mask (resized to the stored size) larger
 than 0.08 % of the frame go to the tool on whose half of the frame their centre lies.
 """
@@ -16,6 +19,7 @@ import numpy as np
 
 WORK_WH = (320, 240)
 PIXELS_PER_FRAME = 20_000
+MAX_PIXELS = 100_000
 
 
 def features(rgb: np.ndarray) -> np.ndarray:
@@ -53,6 +57,8 @@ class ForestBaseline:
         rng = np.random.default_rng(seed)
         xs, ys = [], []
         t0 = time.perf_counter()
+        n_frames = sum(len(v) for v in curated.values())
+        per_frame = min(PIXELS_PER_FRAME, MAX_PIXELS // max(1, n_frames))
         for _, name, frames in scene.videos:
             for j in curated.get(name, []):
                 fid, _, src = frames[j]
@@ -63,7 +69,7 @@ class ForestBaseline:
                 flat = feats.reshape(-1, feats.shape[-1])
                 for value in (0, 1):
                     idx = np.flatnonzero(target == value)
-                    n = min(len(idx), PIXELS_PER_FRAME // 2)
+                    n = min(len(idx), per_frame // 2)
                     take = rng.choice(idx, size=n, replace=False) if len(idx) else idx
                     xs.append(flat[take])
                     ys.append(np.full(len(take), value, np.uint8))

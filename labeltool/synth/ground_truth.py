@@ -125,6 +125,22 @@ class GroundTruth:
         w, _ = self.size_wh
         return np.unpackbits(self._masks_packed[i, tool], axis=-1, count=w).astype(bool)
 
+    def label_record(self, frame_index: int, tool: int, *, status=None, **kw):
+        """The ground-truth :class:`~labeltool.record.LabelRecord` of ``tool`` (0 left, 1 right)
+        at a native frame: its mask and tip (``ACCEPTED`` unless ``status`` is given), or an
+        ``ABSENT`` label when the tool is not in the frame. What a resident's correction would
+        be, for tests and benchmarks that let the truth stand in for one."""
+        from labeltool.record import TOOLS, LabelRecord, LabelStatus
+
+        mask = self.mask(frame_index, tool)
+        w, h = self.size_wh
+        if not mask.any():
+            return LabelRecord.absent(tool=TOOLS[tool], size_hw=(h, w), status=LabelStatus.ABSENT, **kw)
+        u, v = (float(c) for c in self.tip_xy[int(frame_index), tool])
+        tip = (u, v) if 0 <= u < w and 0 <= v < h else None
+        return LabelRecord.from_mask(mask, tool=TOOLS[tool], tip_xy=tip, visible=bool(self.visible[int(frame_index), tool]),
+                                     status=LabelStatus.ACCEPTED if status is None else status, **kw)
+
     def depth(self, frame_index: int) -> np.ndarray:
         """``(H, W)`` float32 metres: camera ``z`` of the nearest pad or tool surface.
 

@@ -71,15 +71,7 @@ def n_parts(mask: np.ndarray) -> int:
 
 def gt_record(gt, source_index: int, k: int, *, status: LabelStatus = LabelStatus.ACCEPTED, **kw) -> LabelRecord:
     """The ground-truth label of tool ``k`` at a native frame (absent when not present)."""
-    tool = TOOLS[k]
-    mask = gt.mask(source_index, k)
-    w, h = gt.size_wh
-    if not mask.any():
-        return LabelRecord.absent(tool=tool, size_hw=(h, w), status=LabelStatus.ABSENT, **kw)
-    u, v = (float(c) for c in gt.tip_xy[source_index, k])
-    tip = (u, v) if 0 <= u < w and 0 <= v < h else None
-    return LabelRecord.from_mask(mask, tool=tool, tip_xy=tip, visible=bool(gt.visible[source_index, k]),
-                                 status=status, **kw)
+    return gt.label_record(source_index, k, status=status, **kw)
 
 
 def special_record(kind: str, record: LabelRecord) -> LabelRecord:

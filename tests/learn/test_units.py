@@ -7,7 +7,13 @@ import pytest
 
 from labeltool.learn.augment import AugmentConfig, augment, geometric
 from labeltool.learn.checkpoint import checkpoint_bytes, load_segmenter
-from labeltool.learn.features import background_indices, input_array, label_map, loss_weights, median_background
+from labeltool.learn.features import (
+    background_indices,
+    input_array,
+    label_map,
+    loss_weights,
+    median_background,
+)
 from labeltool.learn.net import NetConfig, ToolNet, fused_for_inference
 from labeltool.learn.predict import class_masks, clean_mask
 from labeltool.learn.validation import holdout_split, score_predictions
