@@ -218,13 +218,13 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
 
     curated = scene.curate(k)
     frames = scene.eval_frames(curated)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model = train_model(scene.store, TrainOptions(kind="learned", videos=tuple(scene.train_names), val_fraction=0.0,
                                                   threads=THREADS)).model
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     run_id, fps = _run_proposer(scene, "learned", model=model.id, store=scene.store)
     learned = _stored_predictions(scene, run_id)
-    predict_fps = _segmenter_fps(scene, model.id, frames["unseen"])
+    predict_fps, predict_cpu_fps = _segmenter_fps(scene, model.id, frames["unseen"])
     forest = forest_cls.train(scene, curated)
     image = lambda fid: scene.store.read(lambda s: frame_rgb(s, fid))  # noqa: E731
     rf_predict = lambda name, fid, j: forest.predict(cached_features(fid, image), (480, 640))  # noqa: E731
@@ -241,17 +241,21 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
                 baseline_name="RF baseline", note=f"classical {C['binary']:.3f}"),
         ]
     rows += [Row("learn", f"k={k}: labeltool train --kind learned", train_s, "s", baseline=forest.train_s,
-                 baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s"),
+                 baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s; "
+                                              f"{train_cpu_s:.0f} CPU s (all threads), {THREADS or 'all'} threads"),
              Row("learn", f"k={k}: learned inference, one 640x480 frame to masks, tips, scores (1 core)",
-                 predict_fps, "frames/s", note="target >= 20; Segmenter.predict, median of the frames"),
+                 predict_fps, "frames/s", note=f"target >= 20; Segmenter.predict, median of the frames; "
+                                               f"by CPU time {predict_cpu_fps:.1f} frames/s"),
              Row("learn", f"k={k}: learned end to end into the store (1 core)", fps, "frames/s",
                  note="decode, predict, flags, SQLite writes")]
     _show(rows)
     return rows
 
 
-def _segmenter_fps(scene: Scene, model_id: int, frames: list) -> float:
-    """Frames/s of :meth:`Segmenter.predict` alone on one torch and OpenCV thread (median per frame)."""
+def _segmenter_fps(scene: Scene, model_id: int, frames: list) -> tuple[float, float]:
+    """Frames/s of :meth:`Segmenter.predict` alone on one torch and OpenCV thread, by the
+    median wall time and by the median CPU time per frame (on a shared machine the CPU time
+    is the figure of an idle core)."""
     import cv2
     import torch
 
@@ -266,15 +270,16 @@ def _segmenter_fps(scene: Scene, model_id: int, frames: list) -> float:
     cv2.setNumThreads(1)
     try:
         segmenter.predict(images[0])  # warm-up
-        times = []
+        times, cpu = [], []
         for rgb in images:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             segmenter.predict(rgb)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
     finally:
         torch.set_num_threads(threads)
         cv2.setNumThreads(cv_threads)
-    return 1.0 / float(np.median(times))
+    return 1.0 / float(np.median(times)), 1.0 / max(1e-6, float(np.median(cpu)))
 
 
 def _show(rows: list[Row]) -> None:
