@@ -15,10 +15,14 @@ evaluation frames for every method: every 4th frame of the 3 videos that was not
 - ``classical`` on the same frames (it needs no curated frames);
 - the baseline: a scikit-learn ``RandomForestClassifier`` (50 trees, depth 16) per pixel on
   ``skimage.feature.multiscale_basic_features`` of the RGB and Lab channels at 320x240, tool
-  vs background, trained on up to 20,000 class-balanced pixels per curated frame; its
+  vs background, trained on up to 20,000 class-balanced pixels per curated frame (100,000 in
+  all, :mod:`bench.learn_baseline`); its
   connected parts go left or right by the side of the frame their centre lies on;
-- ``--kind yolo`` (yolo11n-seg from the yaml, imgsz 192, CPU) at k = 5 and 20, when
-  ultralytics is installed.
+- ``--kind yolo`` (yolo11n-seg from the yaml, imgsz 192, 40 epochs, CPU) at k = 5 and 20, when
+  ultralytics is installed (``BENCH_LEARN_YOLO_K``, ``_EPOCHS``, ``_IMGSZ``; ``BENCH_LEARN_K=``
+  empty runs YOLO alone);
+- speed: training wall and CPU seconds, ``Segmenter.predict`` frames/s on one torch and
+  OpenCV thread (by wall and by CPU time), the learned proposer end to end into the store.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ from bench.common import Row
 SEED = int(os.environ.get("BENCH_LEARN_SEED", "4711"))  # blind; development used seed 100
 DURATION_S = 4.0
 N_VIDEOS, N_TRAIN = 5, 3
-KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_K", "1,3,5,10,20").split(","))
+KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_K", "1,3,5,10,20").split(",") if k)
 YOLO_KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_YOLO_K", "5,20").split(",") if k)
-YOLO_EPOCHS, YOLO_IMGSZ = 40, 192
+YOLO_EPOCHS = int(os.environ.get("BENCH_LEARN_YOLO_EPOCHS", "40"))
+YOLO_IMGSZ = int(os.environ.get("BENCH_LEARN_YOLO_IMGSZ", "192"))
 THREADS = int(os.environ.get("BENCH_LEARN_THREADS", "0")) or None  # torch threads while training (None: all)
 SCENE = "jigsaws"
 EVAL_EVERY = 4

@@ -128,3 +128,24 @@ def test_sidecar_is_compact(small_dataset):
         folder = small_dataset / "ground_truth" / trial
         size = sum(p.stat().st_size for p in folder.iterdir())
         assert size < 400_000, (trial, size)  # 1.5 s of video; a 6 s trial stays near 1 MB
+
+
+@pytest.mark.parametrize("trial", TRIALS)
+def test_label_record_is_the_truth_as_a_residents_label(truths, trial):
+    from labeltool.record import LabelStatus
+
+    gt = truths[trial]
+    w, h = gt.size_wh
+    for tool in (0, 1):
+        present = [i for i in range(gt.n_frames) if gt.mask(i, tool).any()]
+        absent = [i for i in range(gt.n_frames) if not gt.mask(i, tool).any()]
+        i = present[len(present) // 2]
+        rec = gt.label_record(i, tool)
+        assert rec.tool == ("left", "right")[tool] and rec.status is LabelStatus.ACCEPTED
+        assert np.array_equal(rec.mask, gt.mask(i, tool)) and rec.visible == bool(gt.visible[i, tool])
+        tip = tuple(gt.tip_xy[i, tool])
+        assert rec.tip_xy == (tip if 0 <= tip[0] < w and 0 <= tip[1] < h else None)
+        assert gt.label_record(i, tool, status=LabelStatus.PROPOSED).status is LabelStatus.PROPOSED
+        if absent:
+            empty = gt.label_record(absent[0], tool)
+            assert empty.is_empty and empty.status is LabelStatus.ABSENT and empty.size_hw == (h, w)
