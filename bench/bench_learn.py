@@ -15,10 +15,14 @@ evaluation frames for every method: every 4th frame of the 3 videos that was not
 - ``classical`` on the same frames (it needs no curated frames);
 - the baseline: a scikit-learn ``RandomForestClassifier`` (50 trees, depth 16) per pixel on
   ``skimage.feature.multiscale_basic_features`` of the RGB and Lab channels at 320x240, tool
-  vs background, trained on up to 20,000 class-balanced pixels per curated frame; its
+  vs background, trained on up to 20,000 class-balanced pixels per curated frame (100,000 in
+  all, :mod:`bench.learn_baseline`); its
   connected parts go left or right by the side of the frame their centre lies on;
-- ``--kind yolo`` (yolo11n-seg from the yaml, imgsz 192, CPU) at k = 5 and 20, when
-  ultralytics is installed.
+- ``--kind yolo`` (yolo11n-seg from the yaml, imgsz 192, 40 epochs, CPU) at k = 5 and 20, when
+  ultralytics is installed (``BENCH_LEARN_YOLO_K``, ``_EPOCHS``, ``_IMGSZ``; ``BENCH_LEARN_K=``
+  empty runs YOLO alone);
+- speed: training wall and CPU seconds, ``Segmenter.predict`` frames/s on one torch and
+  OpenCV thread (by wall and by CPU time), the learned proposer end to end into the store.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ from bench.common import Row
 SEED = int(os.environ.get("BENCH_LEARN_SEED", "4711"))  # blind; development used seed 100
 DURATION_S = 4.0
 N_VIDEOS, N_TRAIN = 5, 3
-KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_K", "1,3,5,10,20").split(","))
+KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_K", "1,3,5,10,20").split(",") if k)
 YOLO_KS = tuple(int(k) for k in os.environ.get("BENCH_LEARN_YOLO_K", "5,20").split(",") if k)
-YOLO_EPOCHS, YOLO_IMGSZ = 40, 192
+YOLO_EPOCHS = int(os.environ.get("BENCH_LEARN_YOLO_EPOCHS", "40"))
+YOLO_IMGSZ = int(os.environ.get("BENCH_LEARN_YOLO_IMGSZ", "192"))
 THREADS = int(os.environ.get("BENCH_LEARN_THREADS", "0")) or None  # torch threads while training (None: all)
 SCENE = "jigsaws"
 EVAL_EVERY = 4
@@ -88,7 +93,6 @@ class Scene:
 
         from labeltool.store.labels import save_label
         from labeltool.store.models import Label, Model
-        from tests.export.builders import gt_record
 
         chosen = {}
 
@@ -101,7 +105,7 @@ class Scene:
                 for j in idx:
                     fid, _, src = frames[j]
                     for t in range(2):
-                        rec = gt_record(self.gt[name], src, t)
+                        rec = self.gt[name].label_record(src, t)
                         existing = session.scalar(select_label(fid, rec.tool))
                         if existing is not None:
                             session.delete(existing)
@@ -219,12 +223,13 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
 
     curated = scene.curate(k)
     frames = scene.eval_frames(curated)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model = train_model(scene.store, TrainOptions(kind="learned", videos=tuple(scene.train_names), val_fraction=0.0,
                                                   threads=THREADS)).model
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     run_id, fps = _run_proposer(scene, "learned", model=model.id, store=scene.store)
     learned = _stored_predictions(scene, run_id)
+    predict_fps, predict_cpu_fps = _segmenter_fps(scene, model.id, frames["unseen"])
     forest = forest_cls.train(scene, curated)
     image = lambda fid: scene.store.read(lambda s: frame_rgb(s, fid))  # noqa: E731
     rf_predict = lambda name, fid, j: forest.predict(cached_features(fid, image), (480, 640))  # noqa: E731
@@ -241,11 +246,45 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
                 baseline_name="RF baseline", note=f"classical {C['binary']:.3f}"),
         ]
     rows += [Row("learn", f"k={k}: labeltool train --kind learned", train_s, "s", baseline=forest.train_s,
-                 baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s"),
+                 baseline_name="RF fit", note=f"{model.train_labels['frames']} curated frames, target <= 90 s; "
+                                              f"{train_cpu_s:.0f} CPU s (all threads), {THREADS or 'all'} threads"),
+             Row("learn", f"k={k}: learned inference, one 640x480 frame to masks, tips, scores (1 core)",
+                 predict_fps, "frames/s", note=f"target >= 20; Segmenter.predict, median of the frames; "
+                                               f"by CPU time {predict_cpu_fps:.1f} frames/s"),
              Row("learn", f"k={k}: learned end to end into the store (1 core)", fps, "frames/s",
-                 note="target >= 20")]
+                 note="decode, predict, flags, SQLite writes")]
     _show(rows)
     return rows
+
+
+def _segmenter_fps(scene: Scene, model_id: int, frames: list) -> tuple[float, float]:
+    """Frames/s of :meth:`Segmenter.predict` alone on one torch and OpenCV thread, by the
+    median wall time and by the median CPU time per frame (on a shared machine the CPU time
+    is the figure of an idle core)."""
+    import cv2
+    import torch
+
+    from labeltool.learn.checkpoint import load_segmenter
+    from labeltool.store.models_registry import model_weights
+    from labeltool.store.videos import frame_rgb
+
+    segmenter = load_segmenter(scene.store.read(lambda s: model_weights(s, model_id)))
+    images = [scene.store.read(lambda s, fid=fid: frame_rgb(s, fid)) for _, fid, _, _ in frames[:40]]
+    threads, cv_threads = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    try:
+        segmenter.predict(images[0])  # warm-up
+        times, cpu = [], []
+        for rgb in images:
+            t0, c0 = time.perf_counter(), time.process_time()
+            segmenter.predict(rgb)
+            times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+    finally:
+        torch.set_num_threads(threads)
+        cv2.setNumThreads(cv_threads)
+    return 1.0 / float(np.median(times)), 1.0 / max(1e-6, float(np.median(cpu)))
 
 
 def _show(rows: list[Row]) -> None:

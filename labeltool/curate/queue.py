@@ -5,7 +5,9 @@
   see :mod:`labeltool.curate.users`).
 - Videos: those picked by the sampler (latest :class:`SamplingDecision` per video) first,
   then by name.
-- Frames: the sampler's :class:`FrameSelection` frames first, then the rest; inside each
+- Frames: the sampler's :class:`FrameSelection` frames first (those of the newest batch
+  that selected frames of the video before older ones: after ``labeltool sample --rank
+  uncertainty``, the frames the latest model is least sure of), then the rest; inside each
   group the hardest first, by the sampler's one difficulty formula over the labels still
   proposed (:func:`frame_hardness`: low proposer score, low ``iou_prev``, large
   ``tip_jump_px``, a lost tool), ties by frame index. A frame is *done* when every tool's
@@ -56,6 +58,7 @@ class FrameItem:
     difficult: bool = False                 # a person flagged the frame difficult (in this lane)
     occluded: frozenset[str] = frozenset()  # tools a person marked occluded
     propagated: bool = False                # a still-proposed label of it came from a propagation
+    newest: bool = False                    # selected by the newest sampling batch with frames of this video
 
     @property
     def done(self) -> bool:
@@ -97,6 +100,7 @@ def frame_items(session: Session, video_id: int, lane: int, frame_ids: set[int] 
     if frame_ids is not None:
         frames = [(f, i) for f, i in frames if f in frame_ids]
     selected = service.selection_difficulty(session, video_id)
+    newest = service.newest_selection(session, video_id)
     index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
     signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
@@ -128,6 +132,7 @@ def frame_items(session: Session, video_id: int, lane: int, frame_ids: set[int] 
             difficult=marks.get(frame_id, {}).get("difficult", False),
             occluded=frozenset(marks.get(frame_id, {}).get("occluded", ())),
             propagated=any(s.propagation_confidence is not None for s in signals.get(frame_id, {}).values()),
+            newest=frame_id in newest,
         )
         for frame_id, index in frames
     ]
@@ -152,8 +157,9 @@ def _done_count(session: Session, user: SessionUser, video_id: int, lane: int) -
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:
-    """Selected frames first, then the rest; hardest first inside each group."""
-    return sorted(items, key=lambda it: (not it.selected, -it.hardness, it.index))
+    """Selected frames first (the newest batch's before older ones), then the rest; hardest first
+    inside each group."""
+    return sorted(items, key=lambda it: (not it.selected, not it.newest, -it.hardness, it.index))
 
 
 def next_unfinished(items: list[FrameItem], current_index: int | None = None) -> FrameItem | None:
