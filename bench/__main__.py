@@ -20,6 +20,8 @@ def main(argv: list[str]) -> int:
 
     names = sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name.startswith("bench_"))
     wanted = [f"bench_{a}" for a in argv] or names
+    if not argv:  # make bench: the scale table's quick set (python -m bench scale runs every size)
+        os.environ.setdefault("BENCH_SCALE_SIZES", "quick")
     rows, failed = [], []
     for name in wanted:
         print(f"running {name} ...", file=sys.stderr, flush=True)

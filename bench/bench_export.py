@@ -70,8 +70,8 @@ def _punch_hole(mask: np.ndarray) -> np.ndarray:
     return out.astype(bool)
 
 
-def _common_route(store, root: Path, *, images: bool) -> Path:
-    """COCO JSON with outer-contour polygons, then ultralytics' convert_coco."""
+def _common_route(store, root: Path, *, images: bool, filters=None) -> Path:
+    """COCO JSON with outer-contour polygons, then ultralytics' convert_coco (labels of ``filters``)."""
     from ultralytics.data.converter import convert_coco
 
     from labeltool.export import ExportFilters
@@ -79,7 +79,7 @@ def _common_route(store, root: Path, *, images: bool) -> Path:
     from labeltool.export.service import select_for_export
     from labeltool.store.videos import frame_jpeg
 
-    filters = ExportFilters(split_all="train")
+    filters = filters or ExportFilters(split_all="train")
     ann_dir = root / "coco"
     ann_dir.mkdir(parents=True)
     with store.session() as session:
@@ -108,18 +108,20 @@ def _common_route(store, root: Path, *, images: bool) -> Path:
     return root / "yolo" / "labels" / "train"
 
 
-def _fidelity(store, label_dir_for, holed: set[tuple[str, int, str]]) -> dict[str, list[float]]:
-    """IoU of each row (rasterised as ultralytics does) vs the stored mask, by mask group."""
+def _fidelity(store, label_dir_for, holed: set[tuple[str, int, str]], filters=None,
+              every: int = 1) -> dict[str, list[float]]:
+    """IoU of each row (rasterised as ultralytics does) vs the stored mask, by mask group
+    (of every ``every``-th exported image)."""
     from labeltool.export import ExportFilters
     from labeltool.export.service import select_for_export
     from labeltool.export.yolo import seg_row_to_mask
     from labeltool.masks import mask_iou
 
-    filters = ExportFilters(split_all="train")
+    filters = filters or ExportFilters(split_all="train")
     ious: dict[str, list[float]] = {"all masks": [], "holed masks": [], "masks without holes": []}
     with store.session() as session:
         selection = select_for_export(session, filters)
-    for item in selection.items:
+    for item in selection.items[::every]:
         path = label_dir_for(item)
         rows = path.read_text().splitlines() if path.is_file() else []
         masks: dict[int, np.ndarray] = {}

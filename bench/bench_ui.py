@@ -123,7 +123,8 @@ def _direct(store) -> dict[str, list[float]]:
     return out
 
 
-def _browser(store) -> dict[str, list[float]]:
+def _browser(store, *, user: str = "resident1", password: str = PASSWORD) -> dict[str, list[float]]:
+    """Next-frame and save round trips measured in the page, for ``user`` (seconds)."""
     from playwright.sync_api import sync_playwright
 
     from labeltool.ui.server import ServerThread
@@ -132,8 +133,8 @@ def _browser(store) -> dict[str, list[float]]:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1600, "height": 1000})
         page.goto(f"{srv.url}/login")
-        page.fill("#username", "resident1")
-        page.fill("#password", PASSWORD)
+        page.fill("#username", user)
+        page.fill("#password", password)
         page.click("#login-submit")
         page.wait_for_selector("#lt-frameno", timeout=60_000)
         page.wait_for_function("() => document.querySelector('#lt-overview img')?.complete")

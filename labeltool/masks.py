@@ -11,6 +11,7 @@ Conventions used everywhere in labeltool:
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -56,20 +57,28 @@ def rle_runs(counts: str) -> np.ndarray:
             "rle counts end in the middle of a run length (cut off); re-encode the mask with mask_to_rle()"
         )
     ends = np.flatnonzero(~more)
-    starts = np.concatenate([[0], ends[:-1] + 1])
+    starts = np.empty_like(ends)
+    starts[0] = 0
+    starts[1:] = ends[:-1] + 1
     lengths = ends - starts + 1
     if lengths.max() > 7:  # 35 bits: more than any image has pixels
         raise ValueError("rle counts hold a run length too large for any image; re-encode the mask with mask_to_rle()")
-    number = np.repeat(np.arange(ends.size), lengths)
-    shift = 5 * (np.arange(c.size) - starts[number])
-    x = np.zeros(ends.size, dtype=np.int64)
-    np.add.at(x, number, (c & 0x1F) << shift)
+    first = np.zeros(c.size, dtype=np.int64)  # index of the first character of each character's group
+    first[starts] = starts
+    shift = 5 * (np.arange(c.size) - np.maximum.accumulate(first))
+    x = np.add.reduceat((c & 0x1F) << shift, starts)
     negative = (c[ends] & 0x10) != 0
     x[negative] |= np.left_shift(np.int64(-1), 5 * lengths[negative])
-    runs = x.copy()
-    runs[1::2] = np.cumsum(x[1::2])  # run m > 2 is stored as run m - 2 plus a delta
-    runs[2::2] = np.cumsum(x[2::2])
-    return runs
+    x[1::2] = np.cumsum(x[1::2])  # run m > 2 is stored as run m - 2 plus a delta
+    x[2::2] = np.cumsum(x[2::2])
+    return x
+
+
+@lru_cache(maxsize=8192)
+def _runs_total_min(counts: str) -> tuple[int, int]:
+    """``(sum, min)`` of the run lengths: a record copied with changes re-checks its RLE for free."""
+    runs = rle_runs(counts)
+    return int(runs.sum()), int(runs.min()) if runs.size else 0
 
 
 def check_rle(rle: Any) -> None:
@@ -90,9 +99,8 @@ def check_rle(rle: Any) -> None:
         raise ValueError(f"rle size must be positive, got {list(size)}; use the frame's [height, width]")
     if not isinstance(rle["counts"], str):
         raise ValueError("rle counts must be a str (compressed RLE); use mask_to_rle()")
-    runs = rle_runs(rle["counts"])
-    total = int(runs.sum())
-    if runs.size and int(runs.min()) < 0:
+    total, smallest = _runs_total_min(rle["counts"])
+    if smallest < 0:
         raise ValueError(
             "rle counts decode to a negative run length; they are corrupt (re-encode the mask with mask_to_rle())"
         )
@@ -147,6 +155,42 @@ def rle_to_xyxy(rle: RLE) -> tuple[float, float, float, float] | None:
         return None
     x, y, w, h = coco_mask.toBbox(_rle_for_coco(rle)).tolist()
     return (float(x), float(y), float(x + w), float(y + h))
+
+
+@lru_cache(maxsize=1024)
+def _runs_of_counts(counts: str) -> tuple[np.ndarray, np.ndarray]:
+    runs = rle_runs(counts)
+    ends, values = np.cumsum(runs), (np.arange(runs.size) & 1).astype(bool)
+    ends.flags.writeable = values.flags.writeable = False  # shared by every caller of the same RLE
+    return ends, values
+
+
+def _runs_of(rle: RLE) -> tuple[np.ndarray, np.ndarray]:
+    """``(ends, values)``: the exclusive end (column-major pixel index) and value of each run."""
+    return _runs_of_counts(rle["counts"])
+
+
+def rle_contains(rle: RLE, xy: tuple[float, float]) -> bool:
+    """Whether pixel ``xy`` (``int`` of each coordinate) is on the mask, without decoding it."""
+    h, w = int(rle["size"][0]), int(rle["size"][1])
+    x, y = int(xy[0]), int(xy[1])
+    if not (0 <= x < w and 0 <= y < h):
+        return False
+    ends, values = _runs_of(rle)
+    k = int(np.searchsorted(ends, x * h + y, side="right"))
+    return bool(values[k]) if k < values.size else False
+
+
+def rle_to_crop(rle: RLE, box_xyxy: tuple[float, float, float, float]) -> np.ndarray:
+    """The ``(y1 - y0, x1 - x0)`` bool mask inside ``box_xyxy`` (int pixel edges), decoded from the
+    runs of those columns only (a tool's box is a fraction of the frame)."""
+    h = int(rle["size"][0])
+    x0, y0, x1, y1 = (int(v) for v in box_xyxy)
+    ends, values = _runs_of(rle)
+    start, stop = x0 * h, x1 * h  # the box's columns, column-major
+    lengths = np.clip(ends, start, stop) - np.clip(ends - np.diff(ends, prepend=0), start, stop)
+    columns = np.repeat(values, lengths).reshape(x1 - x0, h)
+    return np.ascontiguousarray(columns.T[y0:y1])
 
 
 def mask_iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -34,11 +34,12 @@ from __future__ import annotations
 import enum
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
 
-from labeltool.masks import RLE, check_rle, mask_to_rle, rle_area, rle_to_mask, rle_to_xyxy
+from labeltool.masks import RLE, check_rle, mask_to_rle, rle_area, rle_contains, rle_to_mask, rle_to_xyxy
 
 TOOLS: tuple[str, str] = ("left", "right")
 
@@ -191,11 +192,12 @@ class LabelRecord:
         """The ``(H, W)`` bool mask (decoded on each access)."""
         return rle_to_mask(self.rle)
 
-    @property
+    @cached_property
     def area(self) -> int:
+        """Pixel count (from the RLE, once per record: records never change)."""
         return rle_area(self.rle)
 
-    @property
+    @cached_property
     def bbox_xyxy(self) -> tuple[float, float, float, float] | None:
         return rle_to_xyxy(self.rle)
 
@@ -208,8 +210,7 @@ class LabelRecord:
         """Whether the tip pixel lies on the mask (``None`` without a tip)."""
         if self.tip_xy is None:
             return None
-        x, y = int(self.tip_xy[0]), int(self.tip_xy[1])
-        return bool(self.mask[y, x])
+        return rle_contains(self.rle, self.tip_xy)
 
     def to_payload(self) -> dict[str, Any]:
         """JSON-safe snapshot of the label content (used in the revision history)."""

@@ -136,7 +136,7 @@ def test_queue_progress_dashboard_and_export_agree_on_done(every_status: Store, 
     out = dashboard_outputs(store, gr.Request(request=Request(scope)))
     assert f"{len(done_frames)} / {len(STATUSES)} frames done" in out[0], out[0]
     assert f"{totals['done_pct']}% done" in out[0] and f"{totals['to_do']} to do" in out[0]
-    videos = dict(zip(SHOWN, out[4:4 + len(SHOWN)]))["videos"].set_index("video")
+    videos = dict(zip(SHOWN, out[2:2 + len(SHOWN)]))["videos"].set_index("video")
     assert videos.loc[VIDEO, "frames_done"] == len(done_frames) and videos.loc[VIDEO, "to_do"] == totals["to_do"]
 
     # the default export: exactly the done frames without a rejected tool, and it says why the others are not there

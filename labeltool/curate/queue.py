@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -72,25 +74,41 @@ def frame_hardness(signals: Sequence[ProposalSignal], selection_difficulty: floa
 
 
 def visible_videos(session: Session, user: SessionUser) -> list[VideoItem]:
-    """The videos ``user`` may open, sampled ones first."""
+    """The videos ``user`` may open, sampled ones first (done counts of all of them in one query)."""
     if user.sees_all_videos:
         own = assignments.user_lanes(session, user.id)
         videos = [(v, own.get(v.id, 0)) for v in list_videos(session)]
     else:
         videos = assignments.assigned_videos(session, user.id)
     picked = picked_video_ids(session)
+    done = service.done_frame_counts(session)
     items = [
         VideoItem(video_id=v.id, name=v.name, lane=lane, picked=v.id in picked, frames=v.frame_count,
-                  done=service.done_frame_count(session, v.id, lane))
+                  done=done.get((v.id, lane), 0))
         for v, lane in videos
     ]
     return sorted(items, key=lambda it: (not it.picked, it.name))
 
 
-def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
-    """Every frame of a video with its label status and hardness, in frame order."""
-    frames = service.frame_indices(session, video_id)
-    selected = service.selection_difficulty(session, video_id)
+PICKER_LIMIT = 100  # videos the picker lists at once; "find" narrows the rest down
+
+
+def pick_list(items: Sequence[VideoItem], text: str = "", *, limit: int = PICKER_LIMIT,
+              keep: int | None = None) -> list[VideoItem]:
+    """The videos a picker lists: those whose name holds ``text`` (any case), in queue order,
+    at most ``limit``, and video ``keep`` (the one open) even when it does not match."""
+    needle = text.strip().lower()
+    found = [it for it in items if needle in it.name.lower()][:limit]
+    if keep is not None and all(it.video_id != keep for it in found):
+        found += [it for it in items if it.video_id == keep]
+    return found
+
+
+def _items(
+    frames: Sequence[tuple[int, int]], selected: dict[int, float | None], states: Sequence[tuple], proposals: Sequence[tuple],
+    lane: int,
+) -> list[FrameItem]:
+    """Frame items of ``frames`` from their label states and (lane 1+) proposals (pure)."""
     index_of = dict(frames)
     status: dict[int, dict[str, str | None]] = {}
     signals: dict[int, dict[str, ProposalSignal]] = {}  # what is still the machine's, per frame and tool
@@ -99,12 +117,12 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         signals.setdefault(frame_id, {})[tool] = ProposalSignal.from_flags(
             frame_index=index_of[frame_id], tool=tool, score=score, flags=flags if isinstance(flags, dict) else {})
 
-    for frame_id, tool, st, score, flags in service.label_states(session, video_id, lane):
+    for frame_id, tool, st, score, flags in states:
         status.setdefault(frame_id, {})[tool] = st
         if st == LabelStatus.PROPOSED.value:
             signal(frame_id, tool, score, flags)
     if lane > 0:  # a second annotator starts from the machine proposals: rank by the newest ones
-        for frame_id, tool, score, flags in service.proposal_signals(session, video_id):
+        for frame_id, tool, score, flags in proposals:
             if status.get(frame_id, {}).get(tool) is None:
                 signal(frame_id, tool, score, flags)
     return [
@@ -115,6 +133,69 @@ def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
         )
         for frame_id, index in frames
     ]
+
+
+def frame_items(session: Session, video_id: int, lane: int) -> list[FrameItem]:
+    """Every frame of a video with its label status and hardness, in frame order."""
+    return _items(service.frame_indices(session, video_id), service.selection_difficulty(session, video_id),
+                  service.label_states(session, video_id, lane),
+                  service.proposal_signals(session, video_id) if lane > 0 else [], lane)
+
+
+@dataclass
+class _Entry:
+    frames: list[tuple[int, int]]
+    selected: dict[int, float | None]
+    proposals: int
+    versions: dict[tuple[int, str], int]
+    items: dict[int, FrameItem]
+
+
+class QueueCache:
+    """:func:`frame_items` that re-reads only the frames whose labels changed since the last call.
+
+    Per (video, lane) it keeps the items and the label versions they were computed from. Each
+    call reads the versions (no flags, no masks), the sampler's selections and, in lane 1+,
+    the number of proposals; frames whose labels have another version (anyone's change, a
+    proposer's) are recomputed, and a new selection or proposal recomputes the video. The
+    answer is always what :func:`frame_items` would give on the same snapshot.
+    """
+
+    def __init__(self, size: int = 32) -> None:
+        self.size = size
+        self._entries: OrderedDict[tuple[int, int], _Entry] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def items(self, session: Session, video_id: int, lane: int) -> list[FrameItem]:
+        key = (int(video_id), int(lane))
+        versions = service.label_versions(session, video_id, lane)
+        selected = service.selection_difficulty(session, video_id)
+        proposals = service.proposal_count(session, video_id) if lane > 0 else 0
+        with self._lock:
+            entry = self._entries.get(key)
+        if entry is None or entry.selected != selected or entry.proposals != proposals:
+            frames = entry.frames if entry is not None else service.frame_indices(session, video_id)
+            states = service.label_states(session, video_id, lane)
+            props = service.proposal_signals(session, video_id) if lane > 0 else []
+            entry = _Entry(frames, selected, proposals, versions,
+                           {it.frame_id: it for it in _items(frames, selected, states, props, lane)})
+        else:
+            changed = sorted({f for (f, t), v in versions.items() if entry.versions.get((f, t)) != v}
+                             | {f for (f, t) in entry.versions if (f, t) not in versions})
+            if changed:
+                index_of = dict(entry.frames)
+                part = [(f, index_of[f]) for f in changed if f in index_of]
+                states = service.label_states(session, video_id, lane, frame_ids=changed)
+                props = service.proposal_signals(session, video_id, frame_ids=changed) if lane > 0 else []
+                items = dict(entry.items)
+                items.update((it.frame_id, it) for it in _items(part, selected, states, props, lane))
+                entry = _Entry(entry.frames, selected, proposals, versions, items)
+        with self._lock:
+            self._entries[key] = entry
+            self._entries.move_to_end(key)
+            while len(self._entries) > self.size:
+                self._entries.popitem(last=False)
+        return [entry.items[f] for f, _index in entry.frames]
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:

@@ -3,11 +3,12 @@
 The one module of :mod:`labeltool.curate` that queries the database itself; everything else
 in the package goes through :mod:`labeltool.store`. Plain functions taking a session (the
 caller owns the transaction), returning plain rows, cheap enough to run after every save:
-no masks are decoded here.
+no masks are decoded (or parsed) here, and nothing reads all videos' labels one video at a time.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 from sqlalchemy import func, select
@@ -17,17 +18,24 @@ from labeltool.record import TOOLS, LabelStatus
 from labeltool.store.models import Frame, FrameSelection, Label, Proposal
 
 
-def done_frame_count(session: Session, video_id: int, lane: int) -> int:
-    """Done frames of a video in a lane: every tool's label in ``LabelStatus.DONE`` (one query)."""
+def done_frame_counts(session: Session) -> dict[tuple[int, int], int]:
+    """``(video_id, lane) -> done frames`` (every tool's label in ``LabelStatus.DONE``), one query.
+
+    Reads only the done labels (the status index holds lane and frame too), never a video at a time.
+    """
     per_frame = (
-        select(Label.frame_id)
-        .join(Frame, Frame.id == Label.frame_id)
-        .where(Frame.video_id == video_id, Label.lane == lane, Label.status.in_(LabelStatus.values(LabelStatus.DONE)))
-        .group_by(Label.frame_id)
+        select(Label.frame_id, Label.lane)
+        .where(Label.status.in_(LabelStatus.values(LabelStatus.DONE)))
+        .group_by(Label.frame_id, Label.lane)
         .having(func.count() >= len(TOOLS))
         .subquery()
     )
-    return int(session.scalar(select(func.count()).select_from(per_frame)) or 0)
+    rows = session.execute(
+        select(Frame.video_id, per_frame.c.lane, func.count())
+        .join(per_frame, per_frame.c.frame_id == Frame.id)
+        .group_by(Frame.video_id, per_frame.c.lane)
+    )
+    return {(int(v), int(lane)): int(n) for v, lane, n in rows}
 
 
 def frame_indices(session: Session, video_id: int) -> list[tuple[int, int]]:
@@ -36,25 +44,51 @@ def frame_indices(session: Session, video_id: int) -> list[tuple[int, int]]:
     return [(int(fid), int(index)) for fid, index in rows]
 
 
-def label_states(session: Session, video_id: int, lane: int) -> list[tuple[int, str, str, float | None, Any]]:
-    """``(frame_id, tool, status, score, flags)`` of the video's current labels in ``lane``."""
+def label_versions(session: Session, video_id: int, lane: int) -> dict[tuple[int, str], int]:
+    """``(frame_id, tool) -> version`` of the video's labels in ``lane`` (what changed since the last look)."""
     rows = session.execute(
-        select(Label.frame_id, Label.tool, Label.status, Label.score, Label.flags)
+        select(Label.frame_id, Label.tool, Label.version)
         .join(Frame, Frame.id == Label.frame_id)
         .where(Frame.video_id == video_id, Label.lane == lane)
     )
-    return [tuple(r) for r in rows]
+    return {(int(fid), tool): int(v) for fid, tool, v in rows}
 
 
-def proposal_signals(session: Session, video_id: int) -> list[tuple[int, str, float | None, Any]]:
-    """``(frame_id, tool, score, flags)`` of every proposal of the video, oldest first (no masks)."""
-    rows = session.execute(
-        select(Proposal.frame_id, Proposal.tool, Proposal.score, Proposal.payload["flags"])
-        .join(Frame, Frame.id == Proposal.frame_id)
-        .where(Frame.video_id == video_id)
-        .order_by(Proposal.id)
-    )
-    return [tuple(r) for r in rows]
+def label_states(
+    session: Session, video_id: int, lane: int, frame_ids: list[int] | None = None
+) -> list[tuple[int, str, str, float | None, Any]]:
+    """``(frame_id, tool, status, score, flags)`` of the video's current labels in ``lane`` (of these frames)."""
+    q = select(Label.frame_id, Label.tool, Label.status, Label.score, Label.flags)
+    if frame_ids is None:
+        return [tuple(r) for r in session.execute(
+            q.join(Frame, Frame.id == Label.frame_id).where(Frame.video_id == video_id, Label.lane == lane))]
+    out = []
+    for chunk in _chunks(frame_ids):
+        out += [tuple(r) for r in session.execute(q.where(Label.frame_id.in_(chunk), Label.lane == lane))]
+    return out
+
+
+def proposal_signals(
+    session: Session, video_id: int, frame_ids: list[int] | None = None
+) -> list[tuple[int, str, float | None, Any]]:
+    """``(frame_id, tool, score, flags)`` of every proposal of the video (of these frames), oldest first.
+
+    The flags are read from their own column: no proposal's mask is parsed."""
+    q = select(Proposal.frame_id, Proposal.tool, Proposal.score, Proposal.flags).order_by(Proposal.id)
+    if frame_ids is None:
+        return [tuple(r) for r in session.execute(
+            q.join(Frame, Frame.id == Proposal.frame_id).where(Frame.video_id == video_id))]
+    out = []
+    for chunk in _chunks(frame_ids):
+        out += [tuple(r) for r in session.execute(q.where(Proposal.frame_id.in_(chunk)))]
+    return out  # oldest first within each frame (a frame's rows never span two chunks)
+
+
+def proposal_count(session: Session, video_id: int) -> int:
+    """Proposals stored for the video (append-only: a new one changes the count)."""
+    return int(session.scalar(
+        select(func.count()).select_from(Proposal).join(Frame, Frame.id == Proposal.frame_id)
+        .where(Frame.video_id == video_id)) or 0)
 
 
 def selection_difficulty(session: Session, video_id: int) -> dict[int, float | None]:
@@ -66,3 +100,8 @@ def selection_difficulty(session: Session, video_id: int) -> dict[int, float | N
         .group_by(FrameSelection.frame_id)
     )
     return {int(fid): d for fid, d in rows}
+
+
+def _chunks(ids: list[int], size: int = 500) -> Iterator[list[int]]:
+    for i in range(0, len(ids), size):
+        yield ids[i:i + size]

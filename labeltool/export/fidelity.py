@@ -5,8 +5,11 @@
   separate parts costs the background pixels it crosses.
 - YOLO-pose: the row's box against the mask's box (IoU) and the tip against the stored tip.
 - COCO: the written JSON is parsed again; every RLE must be the stored one (same counts
-  string and size, hence the same pixels), decode with pycocotools to the stored area, and
+  string and size, hence the same pixels), read by pycocotools to the stored area, and
   carry the stored ``area`` and ``bbox``; otherwise the export fails.
+
+Masks are decoded once per instance and only inside the instance's box (a tool covers a
+fraction of the frame): the converter and the read-back share that crop.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 from labeltool.export.polygons import polygon_to_crop
 from labeltool.export.selection import ExportError, ExportItem
 from labeltool.export.yolo import pose_row_to_box_tip, seg_row_to_polygon
-from labeltool.masks import mask_iou, rle_to_mask
+from labeltool.masks import mask_iou, rle_area, rle_to_crop
 from labeltool.record import LabelRecord
 
 
@@ -100,15 +103,23 @@ def _box_iou(a: tuple[float, ...], b: tuple[float, ...]) -> float:
     return float(inter / union) if union > 0 else 1.0
 
 
-def _tip_in_mask(record: LabelRecord, mask: np.ndarray) -> bool | None:
-    if record.tip_xy is None:
-        return None
-    return bool(mask[int(record.tip_xy[1]), int(record.tip_xy[0])])
+def _tip_in_mask(record: LabelRecord) -> bool | None:
+    return record.tip_in_mask  # from the RLE's runs, no decoding
 
 
 def decode_instances(item: ExportItem) -> dict[str, np.ndarray]:
-    """The stored masks of an item's instances, decoded once, by tool."""
-    return {r.tool: r.mask for r in item.instances()}
+    """The stored masks of an item's instances inside their boxes (``rle_to_crop``), once, by tool."""
+    return {r.tool: rle_to_crop(r.rle, r.bbox_xyxy) for r in item.instances()}
+
+
+def _window(crop: np.ndarray, box: tuple[float, ...], origin_xy: tuple[int, int], shape_hw: tuple[int, int]) -> np.ndarray:
+    """The stored mask over the window at ``origin_xy`` of ``shape_hw``, from its crop in ``box``."""
+    out = np.zeros(shape_hw, dtype=bool)
+    bx, by = int(box[0]) - origin_xy[0], int(box[1]) - origin_xy[1]
+    ys, xs = slice(max(by, 0), max(min(by + crop.shape[0], shape_hw[0]), 0)), slice(
+        max(bx, 0), max(min(bx + crop.shape[1], shape_hw[1]), 0))
+    out[ys, xs] = crop[ys.start - by:ys.stop - by, xs.start - bx:xs.stop - bx]
+    return out
 
 
 def yolo_fidelity(
@@ -116,7 +127,8 @@ def yolo_fidelity(
 ) -> list[InstanceFidelity]:
     """Read one label file back and score each row against the stored label it came from.
 
-    ``masks`` are the stored masks by tool (:func:`decode_instances`), decoded here if absent.
+    ``masks`` are the stored masks inside their boxes, by tool (:func:`decode_instances`),
+    decoded here if absent.
     """
     masks = masks if masks is not None else decode_instances(item)
     rows = [r for r in text.splitlines() if r.strip()]
@@ -134,16 +146,16 @@ def yolo_fidelity(
         if task == "segment":
             _cls, xy = seg_row_to_polygon(row, (w, h))
             crop, (x0, y0) = polygon_to_crop(xy, (h, w), record.bbox_xyxy)
-            window = stored[y0:y0 + crop.shape[0], x0:x0 + crop.shape[1]]
+            window = _window(stored, record.bbox_xyxy, (x0, y0), crop.shape)
             out.append(InstanceFidelity(key=key, tool=record.tool, iou=mask_iou(crop, window),
-                                        tip_in_mask=_tip_in_mask(record, stored)))
+                                        tip_in_mask=_tip_in_mask(record)))
         else:
             _cls, box, tip, _v = pose_row_to_box_tip(row, (w, h))
             err = None
             if record.tip_xy is not None and tip is not None:
                 err = float(np.hypot(tip[0] - record.tip_xy[0], tip[1] - record.tip_xy[1]))
             out.append(InstanceFidelity(key=key, tool=record.tool, iou=_box_iou(box, record.bbox_xyxy),
-                                        tip_error_px=err, tip_in_mask=_tip_in_mask(record, stored)))
+                                        tip_error_px=err, tip_in_mask=_tip_in_mask(record)))
     return out
 
 
@@ -157,16 +169,16 @@ def coco_fidelity(payload: bytes, items: list[ExportItem], *, split: str) -> lis
     for ann in coco["annotations"]:
         item, record = by_label[ann["id"]]
         seg = ann["segmentation"]
-        decoded = rle_to_mask(seg)  # what pycocotools reads
-        # the same RLE string and size as stored means the same pixels, exactly
+        # the same RLE string and size as stored means the same pixels, exactly; pycocotools
+        # reads it (its own area of the written RLE) to the stored area
         exact = seg["counts"] == record.rle["counts"] and tuple(seg["size"]) == record.size_hw
         box = record.bbox_xyxy
-        if (not exact or ann["area"] != record.area or ann["iscrowd"] != 0 or int(decoded.sum()) != record.area
+        if (not exact or ann["area"] != record.area or ann["iscrowd"] != 0 or rle_area(seg) != record.area
                 or ann["bbox"] != [box[0], box[1], box[2] - box[0], box[3] - box[1]]):
             raise ExportError(
                 f"COCO annotation {ann['id']} ({item.stem} {record.tool}) does not round-trip exactly; "
                 "this is a labeltool bug, please report it"
             )
         out.append(InstanceFidelity(key=f"{split}/{item.stem}", tool=record.tool, iou=1.0,
-                                    tip_in_mask=_tip_in_mask(record, decoded)))
+                                    tip_in_mask=_tip_in_mask(record)))
     return out

@@ -86,8 +86,8 @@ def _label_contents(
     )
     report = FidelityReport(measure=measure, threshold=min_iou)
     for item in tqdm(selection.items, desc=f"{fmt} labels", unit="image", disable=not progress):
-        masks = decode_instances(item)  # once per instance: conversion and read-back share it
-        text = yolo.item_to_label_text(item, filters=filters, task=task, masks=masks)
+        masks = decode_instances(item)  # once per instance, in its box: conversion and read-back share it
+        text = yolo.item_to_label_text(item, filters=filters, task=task, crops=masks)
         report.instances += yolo_fidelity(item, text, task=task, masks=masks)
         files[f"labels/{item.split}/{item.stem}.txt"] = text.encode("utf-8")
     data_yaml = yolo.data_yaml_text(class_names=filters.class_names, splits=selection.splits(), task=task)

@@ -151,16 +151,20 @@ def mask_to_polygon(
     still has the 3 points YOLO needs and rasterises to the same pixels. ``box_xyxy``, the
     mask's tight box when known, only makes it faster (the contours are traced in that crop).
     """
-    x0 = y0 = 0
-    if box_xyxy is not None:
-        x0, y0, x1, y1 = (int(v) for v in box_xyxy)
-        mask = mask[y0:y1, x0:x1]
-    polygon = rings_to_polygon(mask_to_rings(mask), mask)
+    if box_xyxy is None:
+        return crop_to_polygon(mask, (0, 0))
+    x0, y0, x1, y1 = (int(v) for v in box_xyxy)
+    return crop_to_polygon(mask[y0:y1, x0:x1], (x0, y0))
+
+
+def crop_to_polygon(crop: np.ndarray, origin_xy: tuple[int, int]) -> np.ndarray | None:
+    """:func:`mask_to_polygon` of a mask given as its crop at ``origin_xy`` (the rest empty)."""
+    polygon = rings_to_polygon(mask_to_rings(crop), crop)
     if polygon is None:
         return None
     if len(polygon) < 3:
         polygon = np.concatenate([polygon, np.repeat(polygon[-1:], 3 - len(polygon), axis=0)])
-    return polygon.astype(np.float64) + np.array([x0 + 0.5, y0 + 0.5])
+    return polygon.astype(np.float64) + np.array([origin_xy[0] + 0.5, origin_xy[1] + 0.5])
 
 
 def polygon_to_crop(

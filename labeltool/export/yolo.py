@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from labeltool.export.polygons import denormalise_xy, mask_to_polygon, normalise_xy, polygon_to_mask
+from labeltool.export.polygons import crop_to_polygon, denormalise_xy, normalise_xy, polygon_to_mask
 from labeltool.export.selection import ExportFilters, ExportItem
+from labeltool.masks import rle_to_crop
 from labeltool.record import LabelRecord
 
 TASKS = ("segment", "pose")
@@ -26,11 +27,12 @@ DECIMALS = 6
 _REEXPORT = "the label file is damaged or not labeltool's: export it again (labeltool export yolo|yolo-pose)"
 
 
-_FMT = f"{{:.{DECIMALS}f}}".format
+_FMT = f"%.{DECIMALS}f "
 
 
 def _fmt(values: np.ndarray) -> str:
-    return " ".join(map(_FMT, np.asarray(values, dtype=np.float64).reshape(-1).tolist()))
+    flat = np.asarray(values, dtype=np.float64).reshape(-1).tolist()
+    return (_FMT * len(flat) % tuple(flat))[:-1]  # one C-level format of every number
 
 
 def _tip_visibility(record: LabelRecord) -> int:
@@ -40,19 +42,21 @@ def _tip_visibility(record: LabelRecord) -> int:
 
 
 # -- record → row ---------------------------------------------------------------------------
-def record_to_seg_row(record: LabelRecord, *, class_id: int, mask: np.ndarray | None = None) -> str | None:
-    """One YOLO-seg row for the record's mask (``mask``: it decoded, if at hand), ``None`` if empty."""
+def record_to_seg_row(record: LabelRecord, *, class_id: int, crop: np.ndarray | None = None) -> str | None:
+    """One YOLO-seg row for the record's mask (``crop``: its part inside the record's box, if
+    decoded already), ``None`` if empty."""
     box = record.bbox_xyxy
     if box is None:
         return None
-    polygon = mask_to_polygon(record.mask if mask is None else mask, box)
+    crop = rle_to_crop(record.rle, box) if crop is None else crop
+    polygon = crop_to_polygon(crop, (int(box[0]), int(box[1])))
     if polygon is None:
         return None
     h, w = record.size_hw
     return f"{class_id} {_fmt(normalise_xy(polygon, (w, h)))}"
 
 
-def record_to_pose_row(record: LabelRecord, *, class_id: int, mask: np.ndarray | None = None) -> str | None:
+def record_to_pose_row(record: LabelRecord, *, class_id: int, crop: np.ndarray | None = None) -> str | None:
     """One YOLO-pose row (mask box + tip keypoint), or ``None`` for an empty mask."""
     box = record.bbox_xyxy
     if box is None:
@@ -66,14 +70,15 @@ def record_to_pose_row(record: LabelRecord, *, class_id: int, mask: np.ndarray |
 
 
 def item_to_label_text(
-    item: ExportItem, *, filters: ExportFilters, task: str, masks: dict[str, np.ndarray] | None = None
+    item: ExportItem, *, filters: ExportFilters, task: str, crops: dict[str, np.ndarray] | None = None
 ) -> str:
-    """The whole label file of one image (``""`` for a background image); ``masks`` by tool if decoded."""
+    """The whole label file of one image (``""`` for a background image); ``crops``: the
+    instances' masks inside their boxes, by tool, if decoded already."""
     if task not in TASKS:
         raise ValueError(f"task must be one of {TASKS}, got {task!r}")
     convert = record_to_seg_row if task == "segment" else record_to_pose_row
-    masks = masks or {}
-    rows = [convert(r, class_id=filters.class_id(r.tool), mask=masks.get(r.tool)) for r in item.instances()]
+    crops = crops or {}
+    rows = [convert(r, class_id=filters.class_id(r.tool), crop=crops.get(r.tool)) for r in item.instances()]
     return "".join(f"{row}\n" for row in rows if row is not None)
 
 
@@ -83,7 +88,7 @@ def _split_row(row: str) -> tuple[int, np.ndarray]:
     if len(parts) < 5:
         raise ValueError(f"a YOLO row needs a class and at least 4 numbers, got {row[:80]!r}; {_REEXPORT}")
     try:
-        values = np.array([float(v) for v in parts[1:]], dtype=np.float64)
+        values = np.array(parts[1:], dtype=np.float64)  # numpy parses the text (what float() reads)
         class_id = int(parts[0])
     except ValueError:
         raise ValueError(f"a YOLO row holds a value that is not a number ({row[:80]!r}); {_REEXPORT}") from None

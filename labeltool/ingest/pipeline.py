@@ -2,7 +2,10 @@
 
 Per video, all or nothing: everything is checked and decoded first (outside any database
 transaction, so editors are never blocked by a long decode), then written in one
-transaction. A bad video is reported and skipped; the others continue.
+transaction (multi-row inserts). A bad video is reported and skipped; the others continue.
+Each file is decoded once; its JPEG encoding and its SHA-256 (the content hash that makes
+ingest idempotent) run in other threads while it decodes, and a video found in the store by
+its hash stops decoding at once.
 
 Kinematics alignment rule: JIGSAWS records one kinematics row per native video frame, so
 stored frame ``i`` (source frame ``s = i * step``) takes row ``s``. When the file has more
@@ -14,6 +17,9 @@ frame count means the file belongs to another video and is an error.
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,10 +92,24 @@ def align_kinematics(n_native: int, n_rows: int, source: str) -> str | None:
     return f"kinematics end {n_native - n_rows} frames before the video; those frames have no row"
 
 
+class AlreadyStored(Exception):
+    """The file's content hash is in the store already (found while decoding)."""
+
+
+ENCODE_AHEAD = 8  # decoded frames waiting for the JPEG encoder at most (bounded memory)
+
+
 def prepare_video(
-    source: VideoSource, options: IngestOptions, *, content_hash: str, bar: tqdm | None = None
+    source: VideoSource, options: IngestOptions, *, content_hash: str | Future[str],
+    bar: tqdm | None = None, stored: Callable[[str], bool] | None = None,
 ) -> NewVideo:
-    """Check and decode one video (no database access)."""
+    """Check and decode one video (no database access but ``stored``).
+
+    Frames are decoded once, in this thread, and JPEG-encoded by a second one while the next
+    frames decode (OpenCV releases the GIL in both). ``content_hash`` may be a future (the
+    file hashed alongside): once it is known, ``stored(hash)`` says whether the video is in
+    the store already, and decoding stops with :class:`AlreadyStored`.
+    """
     check_file_name(source.path)
     if source.meta_error:
         raise InputError(source.meta_error)
@@ -99,17 +119,31 @@ def prepare_video(
     if bar is not None:
         bar.reset(total=info.frame_count or None)
     size_wh = tuple(options.size_wh) if options.size_wh else info.size_wh
-    frames: list[NewFrame] = []
     grabbed = [0]  # one pass: frames are decoded once, truncation is checked on what decoded
+    pending: deque[tuple[int, Future[bytes]]] = deque()
+    jpegs: list[tuple[int, bytes]] = []
+    digest = content_hash if isinstance(content_hash, str) else None
 
     def on_frame() -> None:
         grabbed[0] += 1
         if bar is not None:
             bar.update()
 
-    for i, (src, bgr) in enumerate(iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame)):
-        row = src if kinematics is not None and src < kinematics.shape[0] else None
-        frames.append(NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=bgr_to_jpeg(bgr), kinematics_row=row))
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-jpeg") as encoder:
+        for src, bgr in iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame):
+            if digest is None and content_hash.done():
+                digest = content_hash.result()
+                if stored is not None and stored(digest):
+                    raise AlreadyStored(digest)
+            pending.append((src, encoder.submit(bgr_to_jpeg, bgr)))
+            while len(pending) > ENCODE_AHEAD or (pending and pending[0][1].done()):
+                src_done, job = pending.popleft()
+                jpegs.append((src_done, job.result()))
+        jpegs += [(src_done, job.result()) for src_done, job in pending]
+    if digest is None:
+        digest = content_hash.result()
+        if stored is not None and stored(digest):
+            raise AlreadyStored(digest)
     decodable = grabbed[0]
     if decodable == 0:
         raise InputError(f"{source.path}: the video has no decodable frames; re-export it or remove it from the folder")
@@ -119,9 +153,14 @@ def prepare_video(
             f"but only {decodable} decode; re-export the video"
         )
     note = align_kinematics(decodable, kinematics.shape[0], str(source.kinematics_path)) if kinematics is not None else None
+    frames = [
+        NewFrame(index=i, source_index=src, timestamp_s=src / info.fps, jpeg=jpeg,
+                 kinematics_row=src if kinematics is not None and src < kinematics.shape[0] else None)
+        for i, (src, jpeg) in enumerate(jpegs)
+    ]
     meta = source.meta
     return NewVideo(
-        name=source.name, source_path=str(source.path.resolve()), content_hash=content_hash,
+        name=source.name, source_path=str(source.path.resolve()), content_hash=digest,
         native_fps=info.fps, stored_fps=info.fps / step, native_size_wh=info.size_wh, size_wh=size_wh,
         native_frame_count=decodable, frames=frames, task=source.task, trial=source.trial,
         surgeon=source.surgeon, skill_level=meta.skill_level if meta else None,
@@ -154,20 +193,21 @@ def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) 
         raise InputError(f"{root}: no videos found (expected video/*.avi or a folder of videos)")
     sources = _drop_duplicate_names(sources, summary)
     videos_bar = tqdm(sources, desc="ingest", unit="video", disable=not options.progress)
+    stored = lambda digest: store.read(lambda s: video_by_hash(s, digest)) is not None  # noqa: E731
+    hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-sha256")
     for source in videos_bar:
         videos_bar.set_postfix_str(source.name)
         try:
-            digest = file_sha256(source.path)
-            existing = store.read(lambda s, digest=digest: video_by_hash(s, digest))
-            if existing is not None:
-                summary.skipped.append(source.name)
-                continue
+            digest = hasher.submit(file_sha256, source.path)  # hashed while the frames decode
             with tqdm(desc=source.name, unit="frame", leave=False, disable=not options.progress) as bar:
-                new = prepare_video(source, options, content_hash=digest, bar=bar)
+                new = prepare_video(source, options, content_hash=digest, bar=bar, stored=stored)
             store.write(lambda s, new=new: insert_video(s, new))
             if new.kinematics_note:
                 summary.warnings.append(f"{source.name}: {new.kinematics_note}")
             summary.added.append(source.name)
+        except AlreadyStored:
+            summary.skipped.append(source.name)
         except (InputError, StoreError, OSError) as exc:
             summary.failed[source.name] = str(exc)
+    hasher.shutdown()
     return summary

@@ -4,7 +4,7 @@
   Rerunning the same proposer with the same options continues that run instead of
   starting a new one; ``new_run=True`` forces a fresh run.
 - **Atomic frames**: each frame's two labels (and the run's ``frames_done``) are written
-  with :func:`labeltool.store.labels.apply_proposal` in one write transaction; models run
+  with :func:`labeltool.store.labels.apply_proposals` in one write transaction; models run
   outside any transaction. A run killed at any moment leaves whole frames only.
 - **Resume**: the frames to do are the frames without a proposal of this run
   (:func:`frames_to_do`, the one function a multi-worker claim will replace). Where
@@ -30,7 +30,7 @@ from sqlalchemy.orm import Session
 from labeltool import __version__
 from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
 from labeltool.store import Store, claims, runs
-from labeltool.store.labels import apply_proposal
+from labeltool.store.labels import apply_proposals
 from labeltool.store.runs import run_frames_count
 from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, get_video, list_videos
 
@@ -152,7 +152,7 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
 
 def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) -> list[str]:
     def _tx(session: Session) -> list[str]:
-        results = [apply_proposal(session, rec, frame_id=frame_id, run_id=run_id) for rec in labels.values()]
+        results = apply_proposals(session, [(frame_id, rec) for rec in labels.values()], run_id=run_id)
         if any(r != "duplicate" for r in results):
             runs.count_frame_done(session, run_id)
         return results

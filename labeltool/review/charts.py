@@ -5,18 +5,27 @@
   still to do), then the labels nobody has touched;
 - :func:`correction_figure`: histograms of correction size (``1 - IoU``) and tip
   displacement (pixels) between the first proposal and the human label;
-- :func:`throughput_figure`: frames changed per hour, one line per resident.
+- :func:`throughput_figure`: frames changed per hour, one bar per resident (per day, or per
+  week, once the work spans more hours or days than a chart can show).
+
+Charts stay readable and cheap however large the store: the progress chart draws at most
+:data:`MAX_BARS` bars (per video, else per stratum), the throughput chart at most
+:data:`MAX_BARS` time buckets; figures use fixed margins (no layout solver) and fast PNG
+compression.
 """
 
 from __future__ import annotations
 
 import io
+import operator
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 SEGMENTS = (("accepted", "#2e7d32"), ("rejected", "#c62828"), ("absent", "#757575"),
             ("corrected", "#1565c0"), ("untouched", "#e0e0e0"))
+MAX_BARS = 40
+_COUNTS = ("labels", "to_do", "corrected", "accepted", "rejected", "absent")
 
 
 def _segment(row: dict, key: str) -> int:
@@ -24,15 +33,39 @@ def _segment(row: dict, key: str) -> int:
     return row["to_do"] - row["corrected"] if key == "untouched" else row[key]
 
 
-def _figure(size_wh: tuple[float, float]):  # matplotlib Figure
+def _figure(size_wh: tuple[float, float], *, left_in: float = 0.6, bottom_in: float = 0.5, top_in: float = 0.2,
+            right_in: float = 0.15):  # matplotlib Figure
+    """A figure with fixed margins in inches (a layout solver costs more than the drawing)."""
     from matplotlib.figure import Figure
 
-    return Figure(figsize=size_wh, dpi=100, layout="constrained")
+    w, h = size_wh
+    fig = Figure(figsize=size_wh, dpi=100)
+    fig.subplots_adjust(left=left_in / w, right=1 - right_in / w, bottom=bottom_in / h, top=1 - top_in / h,
+                        wspace=0.3)
+    return fig
+
+
+def progress_bars(video_rows: Sequence[dict], max_bars: int = MAX_BARS) -> list[dict]:
+    """One bar per video, or per stratum when there are more than ``max_bars`` videos (summed)."""
+    rows = list(video_rows)
+    if len(rows) <= max_bars:
+        return rows
+    groups: dict[str, dict] = {}
+    for r in rows:
+        g = groups.setdefault(r["stratum"], {"video": f"{r['stratum']} (0 videos)", "n": 0, **dict.fromkeys(_COUNTS, 0)})
+        g["n"] += 1
+        for k in _COUNTS:
+            g[k] += r[k]
+    for key, g in groups.items():
+        g["video"] = f"{key} ({g.pop('n')} videos)"
+        g["done_pct"] = round(100.0 * (g["labels"] - g["to_do"]) / g["labels"], 2) if g["labels"] else 0.0
+    return [groups[k] for k in sorted(groups)]
 
 
 def progress_figure(video_rows: Sequence[dict]):
-    rows = list(video_rows)
-    fig = _figure((7.0, max(1.6, 0.35 * len(rows) + 1.0)))
+    rows = progress_bars(video_rows)
+    longest = max((len(r["video"]) for r in rows), default=8)
+    fig = _figure((7.0, max(1.6, 0.35 * len(rows) + 1.0)), left_in=0.2 + 0.075 * longest, top_in=0.45, right_in=0.1)
     ax = fig.add_subplot()
     names = [r["video"] for r in rows]
     left = [0.0] * len(rows)
@@ -53,7 +86,7 @@ def progress_figure(video_rows: Sequence[dict]):
 
 
 def correction_figure(correction_rows: Sequence[dict]):
-    fig = _figure((7.0, 2.8))
+    fig = _figure((7.0, 2.8), left_in=0.65)
     ax1, ax2 = fig.subplots(1, 2)
     sizes = [r["correction"] for r in correction_rows]
     tips = [r["tip_px"] for r in correction_rows if r["tip_px"] is not None]
@@ -72,22 +105,44 @@ def correction_figure(correction_rows: Sequence[dict]):
     return fig
 
 
+def throughput_buckets(throughput_rows: Sequence[dict], max_buckets: int = MAX_BARS) -> tuple[str, dict]:
+    """``(unit, {(user, bucket): frames})``: per hour, else per day, else per ISO week."""
+    from datetime import datetime
+
+    hours = {r["hour"] for r in throughput_rows}
+    def week(h: str) -> str:
+        year, number, _ = datetime.strptime(h[:10], "%Y-%m-%d").isocalendar()
+        return f"{year}-W{number:02d}"
+
+    unit, key = "hour", str
+    if len(hours) > max_buckets:
+        unit, key = "day", operator.itemgetter(slice(0, 10))
+        if len({h[:10] for h in hours}) > max_buckets:
+            unit, key = "week", week
+    frames: dict[tuple[str, str], int] = {}
+    for r in throughput_rows:
+        k = (r["user"], key(r["hour"]))
+        frames[k] = frames.get(k, 0) + r["frames"]
+    return unit, frames
+
+
 def throughput_figure(throughput_rows: Sequence[dict]):
-    """Grouped bars: frames changed per user in each clock hour that saw any work."""
+    """Grouped bars: frames changed per user in each clock hour (day, week) that saw any work."""
     from matplotlib.ticker import MaxNLocator
 
-    fig = _figure((7.0, 2.8))
+    fig = _figure((7.0, 2.8), bottom_in=0.75)
     ax = fig.add_subplot()
-    users = sorted({r["user"] for r in throughput_rows})
-    hours = sorted({r["hour"] for r in throughput_rows})
-    frames = {(r["user"], r["hour"]): r["frames"] for r in throughput_rows}
+    unit, frames = throughput_buckets(throughput_rows)
+    users = sorted({u for u, _ in frames})
+    buckets = sorted({b for _, b in frames})
     width = 0.8 / max(1, len(users))
     for i, user in enumerate(users):
-        xs = [h + (i - (len(users) - 1) / 2) * width for h in range(len(hours))]
-        ax.bar(xs, [frames.get((user, h), 0) for h in hours], width=width, label=user)
-    ax.set_xticks(range(len(hours)), [h[5:] for h in hours], rotation=30, ha="right", fontsize=7)
+        xs = [h + (i - (len(users) - 1) / 2) * width for h in range(len(buckets))]
+        ax.bar(xs, [frames.get((user, b), 0) for b in buckets], width=width, label=user)
+    ax.set_xticks(range(len(buckets)), [b[5:] if unit != "week" else b for b in buckets], rotation=30, ha="right",
+                  fontsize=7)
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_ylabel("frames / hour")
+    ax.set_ylabel(f"frames / {unit}")
     if users:
         ax.legend(fontsize=8)
     else:
@@ -97,7 +152,7 @@ def throughput_figure(throughput_rows: Sequence[dict]):
 
 def figure_to_png(fig: Any) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
+    fig.savefig(buf, format="png", pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 

@@ -68,7 +68,7 @@ def _strata(session: Session) -> dict[int, tuple[str, str | None]]:
     return out
 
 
-def _first_proposals(session: Session, rows: list[Label]) -> dict[int, dict[str, Any]]:
+def _first_proposals(session: Session, rows: list[Any]) -> dict[int, dict[str, Any]]:
     """``label_id -> payload`` of the label's first proposal (revision, else proposals table)."""
     out: dict[int, dict[str, Any]] = {}
     ids = [r.id for r in rows]
@@ -81,54 +81,66 @@ def _first_proposals(session: Session, rows: list[Label]) -> dict[int, dict[str,
     missing = [r for r in rows if r.id not in out]
     by_frame_tool = {(r.frame_id, r.tool): r.id for r in missing}
     for chunk in _chunks(sorted({r.frame_id for r in missing})):
-        for p in session.scalars(select(Proposal).where(Proposal.frame_id.in_(chunk)).order_by(Proposal.id)):
-            label_id = by_frame_tool.get((p.frame_id, p.tool))
+        q = select(Proposal.frame_id, Proposal.tool, Proposal.payload).where(Proposal.frame_id.in_(chunk))
+        for frame_id, tool, payload in session.execute(q.order_by(Proposal.id)):
+            label_id = by_frame_tool.get((frame_id, tool))
             if label_id is not None:
-                out.setdefault(label_id, p.payload)
+                out.setdefault(label_id, payload)
     return out
 
 
 def load_facts(session: Session) -> dict[str, Any]:
-    """Everything the report needs, as plain facts (one read transaction)."""
+    """Everything the report needs, as plain facts (one read transaction).
+
+    Only what a person did is read: labels with a human status (the index on status finds
+    them; a proposed label is neither done nor counted anywhere), their frames, the sampler's
+    selections, the active assignments, and the revisions people made.
+    """
     videos = {v.id: v for v in session.scalars(select(Video).order_by(Video.id))}
+    vname = {vid: v.name for vid, v in videos.items()}
     users = {u.id: u for u in session.scalars(select(User).order_by(User.id))}
     name = lambda uid: users[uid].name if uid in users else None  # noqa: E731
-    frame_video, frame_index, frame_vname = {}, {}, {}
-    for fid, vid, index in session.execute(select(Frame.id, Frame.video_id, Frame.index).order_by(Frame.id)):
-        frame_video[fid], frame_index[fid], frame_vname[fid] = vid, index, videos[vid].name
     labels = [
-        LabelFact(frame_vname[f], f, tool, lane, status, name(author))
-        for f, tool, lane, status, author in session.execute(
-            select(Label.frame_id, Label.tool, Label.lane, Label.status, Label.author_id)
+        LabelFact(vname[vid], f, tool, lane, status, name(author))
+        for f, vid, tool, lane, status, author in session.execute(
+            select(Label.frame_id, Frame.video_id, Label.tool, Label.lane, Label.status, Label.author_id)
+            .join(Frame, Frame.id == Label.frame_id)
+            .where(Label.status.in_(LabelStatus.values(LabelStatus.HUMAN)))
             .order_by(Label.frame_id, Label.tool, Label.lane)
         )
     ]
     selected: dict[str, set[int]] = {}
-    for frame_id, in session.execute(select(FrameSelection.frame_id).order_by(FrameSelection.id)):
-        selected.setdefault(videos[frame_video[frame_id]].name, set()).add(frame_id)
+    for frame_id, vid in session.execute(
+            select(FrameSelection.frame_id, Frame.video_id).join(Frame, Frame.id == FrameSelection.frame_id)):
+        selected.setdefault(vname[vid], set()).add(int(frame_id))
     assignments = [
-        AssignmentFact(videos[a.video_id].name, name(a.user_id), a.lane)
+        AssignmentFact(vname[a.video_id], name(a.user_id), a.lane)
         for a in session.scalars(select(Assignment).where(Assignment.active.is_(True)).order_by(Assignment.id))
         if a.user_id in users
     ]
-    assigned_ids = {v.id for v in videos.values() if v.name in {a.video for a in assignments}}
+    # an assigned video without a selection is annotated whole: its every frame is work
+    whole = sorted({vid for vid, n in vname.items() if n in {a.video for a in assignments} and n not in selected})
     assigned_all: dict[str, set[int]] = {}
-    for f, vid in frame_video.items():
-        if vid in assigned_ids:
-            assigned_all.setdefault(videos[vid].name, set()).add(f)
+    for chunk in _chunks(whole):
+        for fid, vid in session.execute(select(Frame.id, Frame.video_id).where(Frame.video_id.in_(chunk))):
+            assigned_all.setdefault(vname[vid], set()).add(int(fid))
     revisions = [
-        RevisionFact(name(uid), videos[frame_video[f]].name, f, action, created)
-        for uid, f, action, created in session.execute(
-            select(Revision.user_id, Label.frame_id, Revision.action, Revision.created_at)
+        RevisionFact(name(uid), vname[vid], f, action, created)
+        for uid, f, vid, action, created in session.execute(
+            select(Revision.user_id, Label.frame_id, Frame.video_id, Revision.action, Revision.created_at)
             .join(Label, Label.id == Revision.label_id)
+            .join(Frame, Frame.id == Label.frame_id)
             .where(Revision.user_id.is_not(None), Revision.action != "propose")
             .order_by(Revision.id)
         )
     ]
     strata = _strata(session)
-    stratum_of = {videos[v].name: s for v, (s, _b) in strata.items()}
-    human_rows = list(session.scalars(  # a fixed order: PostgreSQL returns updated rows in no set order
-        select(Label).where(Label.status.in_(LabelStatus.values(COMPARED))).order_by(Label.frame_id, Label.tool, Label.lane)))
+    stratum_of = {vname[v]: s for v, (s, _b) in strata.items()}
+    human_rows = session.execute(  # a fixed order: PostgreSQL returns updated rows in no set order
+        select(Label.__table__, Frame.video_id, Frame.index.label("frame_index"))
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Label.status.in_(LabelStatus.values(COMPARED)))
+        .order_by(Label.frame_id, Label.tool, Label.lane)).all()
     record = {r.id: record_from_row(r) for r in human_rows}  # validated once, like every label read
     curated = [r for r in human_rows if r.lane == 0]
     first = _first_proposals(session, curated)
@@ -139,11 +151,11 @@ def load_facts(session: Session) -> dict[str, Any]:
         if p is None:
             continue  # drawn from scratch: there is no zero-shot label to compare with
         tip = p.get("tip_xy")
-        vname = videos[frame_video[r.frame_id]].name
+        video = vname[r.video_id]
         corrections.append(CorrectionFact(
-            video=vname, stratum=stratum_of.get(vname, UNSAMPLED),
+            video=video, stratum=stratum_of.get(video, UNSAMPLED),
             proposer=proposers.get(p.get("run_id")) or p.get("source") or "?", resident=name(r.author_id),
-            frame_id=r.frame_id, frame_index=frame_index[r.frame_id], tool=r.tool, status=r.status,
+            frame_id=r.frame_id, frame_index=r.frame_index, tool=r.tool, status=r.status,
             proposal_rle=p["rle"],
             proposal_tip_xy=tuple(tip) if tip is not None else None,
             human_rle=record[r.id].rle, human_tip_xy=record[r.id].tip_xy,
@@ -155,8 +167,7 @@ def load_facts(session: Session) -> dict[str, Any]:
         if r.lane != 1 or other is None or r.author_id is None or other.author_id in (None, r.author_id):
             continue
         agreements.append(AgreementFact(
-            video=videos[frame_video[r.frame_id]].name, frame_id=r.frame_id,
-            frame_index=frame_index[r.frame_id], tool=r.tool,
+            video=vname[r.video_id], frame_id=r.frame_id, frame_index=r.frame_index, tool=r.tool,
             user_a=name(other.author_id), user_b=name(r.author_id), rle_a=record[other.id].rle,
             rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
         ))

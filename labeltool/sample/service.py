@@ -1,8 +1,9 @@
 """``labeltool sample``: read the store, plan the stratified sample, write every decision.
 
 :func:`plan_sample` only reads: videos, human labels (to exclude annotated videos), earlier
-picks, and the latest proposal per frame and tool (its score and flags) for the zero-shot
-difficulty. :func:`write_plan` stores one ``SamplingDecision`` per video considered (picked
+picks, and the latest proposal per frame and tool (its score and flags column, never the
+payload with the mask) for the zero-shot difficulty. :func:`write_plan` stores one
+``SamplingDecision`` per video considered (picked
 or not, excluded ones included, each with its stratum and a reason dict), one
 ``FrameSelection`` per frame to annotate, and sets ``Video.split`` of the picked videos.
 :func:`run_sample` does both inside one write transaction, so a sample is all or nothing.
@@ -151,25 +152,25 @@ def load_proposal_signals(
 ) -> dict[int, list[ProposalSignal]]:
     """The latest proposal per (frame, tool) of each video, as difficulty signals.
 
-    Only the score and the payload's ``flags`` are read (not the masks), one video at a time.
+    One pass over the proposals (in id order, so a later proposal replaces an earlier one),
+    reading only their score and flags column: no payload, no mask.
     """
-    out: dict[int, list[ProposalSignal]] = {}
-    for vid in _progress(list(video_ids), progress, "difficulty"):
-        q = (
-            select(Frame.index, Proposal.tool, Proposal.score, Proposal.payload["flags"])
-            .join(Frame, Frame.id == Proposal.frame_id)
-            .where(Frame.video_id == vid)
-            .order_by(Proposal.id)
-        )
-        if proposer is not None:
-            q = q.join(Run, Run.id == Proposal.run_id).where(Run.proposer == proposer)
-        latest: dict[tuple[int, str], ProposalSignal] = {}
-        for index, tool, score, flags in session.execute(q):
-            latest[(index, tool)] = ProposalSignal.from_flags(
+    wanted = set(video_ids)
+    q = (
+        select(Frame.video_id, Frame.index, Proposal.tool, Proposal.score, Proposal.flags)
+        .join(Frame, Frame.id == Proposal.frame_id)
+        .order_by(Proposal.id)
+    )
+    if proposer is not None:
+        q = q.join(Run, Run.id == Proposal.run_id).where(Run.proposer == proposer)
+    latest: dict[int, dict[tuple[int, str], ProposalSignal]] = {vid: {} for vid in wanted}
+    rows = session.execute(q.execution_options(yield_per=5000))
+    for vid, index, tool, score, flags in _progress(rows, progress, "difficulty", unit="proposal"):
+        if vid in wanted:
+            latest[vid][(index, tool)] = ProposalSignal.from_flags(
                 frame_index=index, tool=tool, score=score, flags=flags if isinstance(flags, dict) else {}
             )
-        out[vid] = [latest[k] for k in sorted(latest)]
-    return out
+    return {vid: [found[k] for k in sorted(found)] for vid, found in latest.items()}
 
 
 def _exclusions(session: Session, videos: list[Video], options: SampleOptions) -> dict[int, str]:
@@ -277,12 +278,12 @@ def _spread_key(d: VideoDecision, levels: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(value[f] for f in FACTORS if f not in levels)
 
 
-def _progress(items: list, enabled: bool, desc: str):  # list or tqdm
+def _progress(items, enabled: bool, desc: str, unit: str = "video"):  # the items, or them in a tqdm bar
     if not enabled:
         return items
     from tqdm import tqdm
 
-    return tqdm(items, desc=desc, unit="video", leave=False)
+    return tqdm(items, desc=desc, unit=unit, leave=False)
 
 
 # -- writes ---------------------------------------------------------------------------------
@@ -298,7 +299,8 @@ def write_plan(session: Session, plan: SamplePlan) -> None:
             )
         )
     for d in plan.picked:
-        ids = dict(session.execute(select(Frame.index, Frame.id).where(Frame.video_id == d.video_id)).all())
+        ids = dict(session.execute(select(Frame.index, Frame.id).where(
+            Frame.video_id == d.video_id, Frame.index.in_([f.frame_index for f in d.frames]))).all())
         session.add_all(
             FrameSelection(batch=plan.batch, frame_id=ids[f.frame_index], reason=f.reason, difficulty=f.difficulty)
             for f in d.frames

@@ -14,15 +14,15 @@ Rules every caller relies on:
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from labeltool.record import TOOLS, LabelRecord, LabelStatus
 from labeltool.store.db import StoreError
-from labeltool.store.models import Frame, Label, Proposal, Revision, User, utcnow
+from labeltool.store.models import Frame, Label, Proposal, Revision, User, Video, utcnow
 from labeltool.store.users import user_name
 
 
@@ -61,21 +61,35 @@ def record_from_row(row: Label, *, author: str | None = None, frame: Frame | Non
     )
 
 
-def _fill_row(row: Label, record: LabelRecord) -> None:
+def _content_values(record: LabelRecord) -> dict[str, Any]:
+    """The label columns that hold ``record``'s content (everything but where and who)."""
     h, w = record.size_hw
-    box = record.bbox_xyxy
-    row.rle_counts = record.rle["counts"]
-    row.height, row.width = h, w
-    row.bbox_x0, row.bbox_y0, row.bbox_x1, row.bbox_y1 = box if box else (None,) * 4
-    row.area = record.area
-    row.tip_x, row.tip_y = record.tip_xy if record.tip_xy is not None else (None, None)
-    row.visible = record.visible
-    row.score = record.score
-    row.status = record.status.value
-    row.source = record.source
-    row.run_id = record.run_id
-    row.flags = dict(record.flags)
-    row.updated_at = utcnow()
+    box = record.bbox_xyxy or (None,) * 4
+    tip = record.tip_xy if record.tip_xy is not None else (None, None)
+    return {
+        "rle_counts": record.rle["counts"], "height": h, "width": w,
+        "bbox_x0": box[0], "bbox_y0": box[1], "bbox_x1": box[2], "bbox_y1": box[3],
+        "area": record.area, "tip_x": tip[0], "tip_y": tip[1], "visible": record.visible, "score": record.score,
+        "status": record.status.value, "source": record.source, "run_id": record.run_id,
+        "flags": dict(record.flags), "updated_at": utcnow(),
+    }
+
+
+_LABELS, _REVISIONS = Label.__table__, Revision.__table__
+_CONTENT = ("rle_counts", "height", "width", "bbox_x0", "bbox_y0", "bbox_x1", "bbox_y1", "area", "tip_x", "tip_y",
+            "visible", "score", "status", "source", "run_id", "flags", "updated_at")
+# One statement for every save (compiled once): a version check and the whole new content.
+_CAS_UPDATE = (
+    update(_LABELS)
+    .where(_LABELS.c.id == bindparam("b_id"), _LABELS.c.version == bindparam("b_expected"))
+    .values(version=_LABELS.c.version + 1, author_id=bindparam("b_author"),
+            **{k: bindparam(f"b_{k}", type_=_LABELS.c[k].type) for k in _CONTENT})
+)
+
+
+def _fill_row(row: Label, record: LabelRecord) -> None:
+    for key, value in _content_values(record).items():
+        setattr(row, key, value)
 
 
 def _check_frame_size(session: Session, frame_id: int, record: LabelRecord) -> Frame:
@@ -174,42 +188,108 @@ def _append_revision(
     )
 
 
+def _frame_sizes(session: Session, frame_ids: list[int]) -> dict[int, tuple[int, int, str]]:
+    """``frame_id -> (height, width, video name)`` of these frames (one query per chunk)."""
+    out: dict[int, tuple[int, int, str]] = {}
+    for chunk in _chunks(sorted(set(frame_ids))):
+        rows = session.execute(
+            select(Frame.id, Video.height, Video.width, Video.name).join(Video, Video.id == Frame.video_id)
+            .where(Frame.id.in_(chunk)))
+        out.update({int(fid): (int(h), int(w), name) for fid, h, w, name in rows})
+    return out
+
+
+def _chunks(ids: list[int], size: int = 500) -> Iterable[list[int]]:
+    for i in range(0, len(ids), size):
+        yield ids[i:i + size]
+
+
 def apply_proposal(
     session: Session, record: LabelRecord, *, frame_id: int, run_id: int, lane: int = 0
 ) -> str:
     """Store a proposal; returns ``"new"``, ``"replaced"``, ``"kept-human"`` or ``"duplicate"``."""
-    _check_frame_size(session, frame_id, record)
-    record = record.with_changes(run_id=run_id, status=LabelStatus.PROPOSED)
-    exists = session.scalar(
-        select(Proposal.id).where(
-            Proposal.run_id == run_id, Proposal.frame_id == frame_id, Proposal.tool == record.tool
-        )
-    )
-    if exists is not None:
-        return "duplicate"
-    session.add(
-        Proposal(
-            run_id=run_id, frame_id=frame_id, tool=record.tool, payload=record.to_payload(),
-            area=record.area, score=record.score,
-        )
-    )
-    row = get_label_row(session, frame_id, record.tool, lane)
-    if row is None:
-        row = Label(frame_id=frame_id, tool=record.tool, lane=lane, version=1, created_at=utcnow())
-        _fill_row(row, record)
-        session.add(row)
-        session.flush()
-        _append_revision(session, row, action="propose", user_id=None, before=None, after=record.to_payload())
-        return "new"
-    if LabelStatus(row.status).is_human:
-        return "kept-human"
-    before = record_from_row(row).to_payload()
-    _fill_row(row, record)
-    row.author_id = None
-    row.version += 1
-    session.flush()
-    _append_revision(session, row, action="propose", user_id=None, before=before, after=record.to_payload())
-    return "replaced"
+    return apply_proposals(session, [(frame_id, record)], run_id=run_id, lane=lane)[0]
+
+
+def apply_proposals(
+    session: Session, items: Sequence[tuple[int, LabelRecord]], *, run_id: int, lane: int = 0
+) -> list[str]:
+    """Store many proposals of one run at once (a frame's tools, or whole videos).
+
+    Per ``(frame_id, record)``, in order, the outcome of :func:`apply_proposal`: ``"new"`` (a
+    proposal and a new ``proposed`` label with its ``propose`` revision), ``"replaced"`` (the
+    label was still proposed: it now holds this proposal, version + 1, one revision),
+    ``"kept-human"`` (a person's label is kept; the proposal is stored only) or
+    ``"duplicate"`` (the run already has a proposal for that frame and tool: nothing written).
+    A few queries per 500 items and multi-row inserts, the same rows as one at a time.
+    """
+    sizes = _frame_sizes(session, [fid for fid, _ in items])
+    for frame_id, record in items:
+        if frame_id not in sizes:
+            raise StoreError(f"frame {frame_id} does not exist in this store")
+        h, w, name = sizes[frame_id]
+        if record.size_hw != (h, w):
+            raise StoreError(
+                f"mask is {record.size_hw[1]}x{record.size_hw[0]} but frames of {name} are "
+                f"{w}x{h}; resize the mask to the frame size"
+            )
+    ids = sorted({fid for fid, _ in items})
+    seen: set[tuple[int, str]] = set()
+    labels: dict[tuple[int, str], Label] = {}
+    for chunk in _chunks(ids):
+        seen.update((int(fid), tool) for fid, tool in session.execute(
+            select(Proposal.frame_id, Proposal.tool).where(Proposal.run_id == run_id, Proposal.frame_id.in_(chunk))))
+        labels.update(((r.frame_id, r.tool), r) for r in session.scalars(
+            select(Label).where(Label.frame_id.in_(chunk), Label.lane == lane)))
+    outcomes: list[str] = []
+    proposals: list[dict[str, Any]] = []
+    new: list[tuple[int, LabelRecord, dict[str, Any]]] = []
+    revisions: list[dict[str, Any]] = []
+    now = utcnow()
+    for frame_id, record in items:
+        key = (frame_id, record.tool)
+        if key in seen:
+            outcomes.append("duplicate")
+            continue
+        seen.add(key)
+        record = record.with_changes(run_id=run_id, status=LabelStatus.PROPOSED)
+        payload = record.to_payload()
+        proposals.append({"run_id": run_id, "frame_id": frame_id, "tool": record.tool, "payload": payload,
+                          "area": record.area, "score": record.score, "flags": payload["flags"], "created_at": now})
+        row = labels.get(key)
+        if row is None:
+            new.append((frame_id, record, payload))
+            outcomes.append("new")
+        elif LabelStatus(row.status).is_human:
+            outcomes.append("kept-human")
+        else:
+            before = record_from_row(row).to_payload()
+            _fill_row(row, record)
+            row.author_id = None
+            row.version += 1
+            revisions.append({"label_id": row.id, "version": row.version, "user_id": None, "action": "propose",
+                              "before": before, "after": payload, "created_at": now})
+            outcomes.append("replaced")
+    if proposals:
+        session.execute(insert(Proposal), proposals)
+    if new:
+        rows = [_row_values(record, frame_id=frame_id, lane=lane, now=now) for frame_id, record, _ in new]
+        label_ids = session.scalars(insert(Label).returning(Label.id, sort_by_parameter_order=True), rows).all()
+        revisions += [
+            {"label_id": int(label_id), "version": 1, "user_id": None, "action": "propose", "before": None,
+             "after": payload, "created_at": now}
+            for label_id, (_fid, _record, payload) in zip(label_ids, new)
+        ]
+    session.flush()  # the replaced labels' new versions, before their revisions
+    if revisions:
+        session.execute(insert(Revision), revisions)
+    return outcomes
+
+
+def _row_values(record: LabelRecord, *, frame_id: int, lane: int, now: Any) -> dict[str, Any]:
+    """The column values of a new label row holding ``record`` (version 1, no author)."""
+    return {**_content_values(record), "frame_id": frame_id, "tool": record.tool, "lane": lane, "author_id": None,
+            "version": 1, "created_at": now, "updated_at": now}
 
 
 def save_label(
@@ -242,23 +322,21 @@ def save_label(
         _append_revision(session, row, action=action, user_id=user_id, before=None, after=record.to_payload())
         return record_from_row(row, author=author, frame=frame)
     before = record_from_row(row, author=_author_name(session, row.author_id)).to_payload()
-    # Compare-and-set in SQL so two transactions can never both pass the check.
-    result = session.execute(
-        update(Label)
-        .where(Label.id == row.id, Label.version == expected_version)
-        .values(version=Label.version + 1)
-        .execution_options(synchronize_session=False)
-    )
+    # Compare-and-set in SQL, content included, so two transactions can never both pass the check.
+    params = {f"b_{k}": v for k, v in _content_values(record).items()}
+    result = session.execute(_CAS_UPDATE, {**params, "b_id": row.id, "b_expected": expected_version, "b_author": user_id})
     if result.rowcount != 1:
         session.refresh(row)
         current = record_from_row(row, author=_author_name(session, row.author_id), frame=frame)
         raise EditConflict(current, expected_version)
-    session.refresh(row)
-    _fill_row(row, record)
-    row.author_id = user_id
-    session.flush()
-    _append_revision(session, row, action=action, user_id=user_id, before=before, after=record.to_payload())
-    return record_from_row(row, author=author, frame=frame)
+    label_id = row.id
+    session.expire(row)  # the row changed in SQL; a later read in this transaction reloads it
+    version = expected_version + 1
+    session.execute(insert(_REVISIONS), {
+        "label_id": label_id, "version": version, "user_id": user_id, "action": action, "before": before,
+        "after": record.to_payload(), "created_at": utcnow()})
+    return record.with_changes(version=version, label_id=label_id, frame_id=frame.id, video_id=frame.video_id,
+                               frame_index=frame.index)
 
 
 def revisions_for(session: Session, label_id: int) -> list[Revision]:

@@ -200,6 +200,8 @@ class Proposal(Base):
     area: Mapped[int] = mapped_column(Integer)
     score: Mapped[float | None] = mapped_column(Float)
     created_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
+    # payload["flags"] again, so difficulty reads (sampler, queue) never parse the payload's mask
+    flags: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
 
 class Label(Base):
@@ -208,7 +210,9 @@ class Label(Base):
     __tablename__ = "labels"
     __table_args__ = (
         UniqueConstraint("frame_id", "tool", "lane", name="uq_labels_frame_tool_lane"),
-        Index("ix_labels_status", "status"),
+        # status first: the human and done labels are found without reading the proposed ones;
+        # lane and frame_id make per-lane counts and done frames index-only (migration 0004)
+        Index("ix_labels_status_lane_frame", "status", "lane", "frame_id"),
     )
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     frame_id: Mapped[int] = mapped_column(ForeignKey("frames.id", ondelete="CASCADE"), index=True)
@@ -240,7 +244,11 @@ class Revision(Base):
     """Append-only history: one row per label change, with full before/after payloads."""
 
     __tablename__ = "revisions"
-    __table_args__ = (UniqueConstraint("label_id", "version", name="uq_revisions_label_version"),)
+    __table_args__ = (
+        UniqueConstraint("label_id", "version", name="uq_revisions_label_version"),
+        # a person's changes (throughput, effort) without reading the machine's propose rows
+        Index("ix_revisions_user_created", "user_id", "created_at"),
+    )
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     label_id: Mapped[int] = mapped_column(ForeignKey("labels.id", ondelete="CASCADE"), index=True)
     version: Mapped[int] = mapped_column(Integer)  # the label version this change produced

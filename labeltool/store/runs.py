@@ -81,11 +81,13 @@ def count_frame_done(session: Session, run_id: int) -> None:
 
 
 def frames_without_proposal(session: Session, run_id: int, video_id: int) -> list[tuple[int, int]]:
-    """``(frame_id, index)`` of the video's frames without a proposal of this run, in order."""
-    done = select(Proposal.frame_id).where(Proposal.run_id == run_id).distinct()
+    """``(frame_id, index)`` of the video's frames without a proposal of this run, in order.
+
+    A lookup per frame of the video in the (run, frame, tool) index, never the run's whole list."""
+    done = select(Proposal.id).where(Proposal.run_id == run_id, Proposal.frame_id == Frame.id).exists()
     rows = session.execute(
         select(Frame.id, Frame.index)
-        .where(Frame.video_id == video_id, Frame.id.not_in(done))
+        .where(Frame.video_id == video_id, ~done)
         .order_by(Frame.index)
     ).all()
     return [(int(a), int(b)) for a, b in rows]

@@ -111,9 +111,14 @@ def list_users(session: Session) -> list[User]:
 
 
 def user_name(session: Session, user_id: int | None) -> str | None:
-    """The name of a user id (``None`` for no id or a deleted user)."""
-    user = session.get(User, user_id) if user_id is not None else None
-    return user.name if user else None
+    """The name of a user id (``None`` for no id or a deleted user); looked up once per session."""
+    if user_id is None:
+        return None
+    names = session.info.setdefault("user_names", {})
+    if user_id not in names:
+        user = session.get(User, user_id)
+        names[user_id] = user.name if user else None
+    return names[user_id]
 
 
 # -- log-in attempts and sessions (the policy around them is labeltool.curate.login) -------------

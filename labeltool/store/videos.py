@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session, joinedload
 
 from labeltool.images import bytes_to_rgb
@@ -15,6 +15,7 @@ from labeltool.store.db import StoreError
 from labeltool.store.models import Frame, FrameImage, Kinematics, Label, Video
 
 PSM_LEFT, PSM_RIGHT = 38, 57  # 0-based first column of each PSM group (JIGSAWS 39 / 58)
+INSERT_CHUNK = 256  # frames per multi-row insert (bounded statement size with JPEG blobs)
 
 
 @dataclass
@@ -53,17 +54,18 @@ class NewVideo:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def kinematics_row_to_model(frame_id: int, source_row: int, values: np.ndarray) -> Kinematics:
+def kinematics_row_values(frame_id: int, source_row: int, values: np.ndarray) -> dict[str, Any]:
+    """The ``kinematics`` row of one stored frame, as column values."""
     v = [float(x) for x in values]
     left, right = v[PSM_LEFT:PSM_LEFT + 19], v[PSM_RIGHT:PSM_RIGHT + 19]
-    return Kinematics(
-        frame_id=frame_id, source_row=source_row,
-        psm_left_x=left[0], psm_left_y=left[1], psm_left_z=left[2],
-        psm_left_rot=left[3:12], psm_left_gripper=left[18],
-        psm_right_x=right[0], psm_right_y=right[1], psm_right_z=right[2],
-        psm_right_rot=right[3:12], psm_right_gripper=right[18],
-        values=v,
-    )
+    return {
+        "frame_id": frame_id, "source_row": source_row,
+        "psm_left_x": left[0], "psm_left_y": left[1], "psm_left_z": left[2],
+        "psm_left_rot": left[3:12], "psm_left_gripper": left[18],
+        "psm_right_x": right[0], "psm_right_y": right[1], "psm_right_z": right[2],
+        "psm_right_rot": right[3:12], "psm_right_gripper": right[18],
+        "values": v,
+    }
 
 
 def video_by_hash(session: Session, content_hash: str) -> Video | None:
@@ -94,19 +96,22 @@ def insert_video(session: Session, new: NewVideo) -> Video:
     )
     session.add(video)
     session.flush()
-    frames = [
-        Frame(video_id=video.id, index=f.index, source_index=f.source_index, timestamp_s=f.timestamp_s)
-        for f in new.frames
-    ]
-    session.add_all(frames)
-    session.flush()
-    session.add_all(FrameImage(frame_id=fr.id, jpeg=f.jpeg) for fr, f in zip(frames, new.frames))
-    if new.kinematics is not None:
-        session.add_all(
-            kinematics_row_to_model(fr.id, f.kinematics_row, new.kinematics[f.kinematics_row])
-            for fr, f in zip(frames, new.frames)
-            if f.kinematics_row is not None
-        )
+    # Multi-row inserts (a few statements per video, not one per row); ids come back in order.
+    frame_ids: list[int] = []
+    for start in range(0, len(new.frames), INSERT_CHUNK):
+        chunk = new.frames[start:start + INSERT_CHUNK]
+        frame_ids += session.scalars(
+            insert(Frame).returning(Frame.id, sort_by_parameter_order=True),
+            [{"video_id": video.id, "index": f.index, "source_index": f.source_index, "timestamp_s": f.timestamp_s}
+             for f in chunk],
+        ).all()
+        ids = frame_ids[start:]
+        session.execute(insert(FrameImage), [{"frame_id": fid, "jpeg": f.jpeg} for fid, f in zip(ids, chunk)])
+        if new.kinematics is not None:
+            rows = [kinematics_row_values(fid, f.kinematics_row, new.kinematics[f.kinematics_row])
+                    for fid, f in zip(ids, chunk) if f.kinematics_row is not None]
+            if rows:
+                session.execute(insert(Kinematics), rows)
     session.flush()
     return video
 
@@ -186,50 +191,44 @@ def frame_rgb(session: Session, frame_id: int) -> np.ndarray:
 
 def kinematics_for_video(session: Session, video_id: int) -> tuple[np.ndarray, np.ndarray]:
     """``(frame_indices (N,), psm_xyz (N, 2, 3))`` for frames with a kinematics row."""
-    rows = session.execute(
-        select(Frame.index, Kinematics)
+    rows = session.execute(  # the six columns only: the JSON of all 76 values stays unread
+        select(Frame.index, Kinematics.psm_left_x, Kinematics.psm_left_y, Kinematics.psm_left_z,
+               Kinematics.psm_right_x, Kinematics.psm_right_y, Kinematics.psm_right_z)
         .join(Kinematics, Kinematics.frame_id == Frame.id)
         .where(Frame.video_id == video_id)
         .order_by(Frame.index)
     ).all()
     idx = np.array([r[0] for r in rows], dtype=np.int64)
-    xyz = np.array(
-        [
-            [[k.psm_left_x, k.psm_left_y, k.psm_left_z], [k.psm_right_x, k.psm_right_y, k.psm_right_z]]
-            for _, k in rows
-        ],
-        dtype=np.float64,
-    ).reshape(-1, 2, 3)
+    xyz = np.array([r[1:] for r in rows], dtype=np.float64).reshape(-1, 2, 3)
     return idx, xyz
 
 
 def status_summary(session: Session) -> dict[str, Any]:
-    """Counts for ``labeltool status``: videos, frames and labels per status."""
-    per_status = dict(
-        session.execute(select(Label.status, func.count()).where(Label.lane == 0)
-                        .group_by(Label.status).order_by(Label.status)).all()
-    )
-    videos = []
-    for v in list_videos(session):
-        counts = dict(
-            session.execute(
-                select(Label.status, func.count())
-                .join(Frame, Frame.id == Label.frame_id)
-                .where(Frame.video_id == v.id, Label.lane == 0)
-                .group_by(Label.status)
-                .order_by(Label.status)  # the same JSON on every engine
-            ).all()
-        )
-        videos.append(
-            {
-                "name": v.name, "frames": v.frame_count, "skill": v.skill_level,
-                "surgeon": v.surgeon, "split": v.split, "labels": counts,
-                "fps": v.stored_fps, "size_wh": [v.width, v.height],
-            }
-        )
+    """Counts for ``labeltool status``: videos, frames and labels per status (one grouped query)."""
+    per_video: dict[int, dict[str, int]] = {}
+    for vid, status, count in session.execute(
+        select(Frame.video_id, Label.status, func.count())
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Label.lane == 0)
+        .group_by(Frame.video_id, Label.status)
+    ):
+        per_video.setdefault(int(vid), {})[status] = int(count)
+    per_status: dict[str, int] = {}
+    for counts in per_video.values():
+        for status, count in counts.items():
+            per_status[status] = per_status.get(status, 0) + count
+    videos = [
+        {
+            "name": v.name, "frames": v.frame_count, "skill": v.skill_level,
+            "surgeon": v.surgeon, "split": v.split,
+            "labels": dict(sorted(per_video.get(v.id, {}).items())),  # the same JSON on every engine
+            "fps": v.stored_fps, "size_wh": [v.width, v.height],
+        }
+        for v in list_videos(session)
+    ]
     return {
         "videos": len(videos),
         "frames": int(session.scalar(select(func.count()).select_from(Frame)) or 0),
-        "labels": {k: int(c) for k, c in per_status.items()},
+        "labels": dict(sorted(per_status.items())),
         "per_video": videos,
     }

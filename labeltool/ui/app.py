@@ -86,6 +86,8 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             with gr.Tab("Correct", id="correct"):
                 with gr.Row(equal_height=False):
                     with gr.Column(scale=1, min_width=250, elem_classes="lt-side"):
+                        find = gr.Textbox(label="Find video", placeholder="part of a name, Enter", elem_id="lt-video-find",
+                                          max_lines=1)
                         videos = gr.Dropdown(label="Video", choices=[], elem_id="lt-video", interactive=True)
                         progress = html(elem_id="lt-progress-box")
                         queue = html(elem_id="lt-queue")
@@ -198,6 +200,7 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
         with_points = [view_st, tool, points_st, editor_st]
         wire(blocks.load, h.on_load, [tool, editor_st], tuple(names), navigates=True)
         wire(videos.input, h.on_video, [videos, tool, editor_st], OUT_OPEN, api_name="video", navigates=True)
+        wire(find.submit, h.on_find, [find, view_st], ("videos", "status"), name="find")
         wire(prev_btn.click, lambda s, t, e, r: h.on_step(s, t, e, -1, r), base, OUT_FRAME, name="prev", navigates=True)
         wire(next_btn.click, lambda s, t, e, r: h.on_step(s, t, e, +1, r), base, OUT_FRAME, name="next", navigates=True)
         wire(unfinished_btn.click, h.on_next_unfinished, base, OUT_FRAME, then_queue=True, navigates=True)

@@ -1,16 +1,29 @@
 """The lead's dashboard tab: progress, throughput, label quality and agreement, with CSVs.
 
 ``build_dashboard(store)`` is called by the app inside ``with gr.Tab("Dashboard"):``. It adds
-the components and one callback, :func:`dashboard_outputs`, run when the tab is selected and
-by its Refresh button. The callback first checks, on the server, that the request belongs
-to a logged-in lead (:func:`labeltool.ui.auth.require_user`), so hiding the tab from other
-roles is a convenience, not the protection. Figures come from
-:func:`labeltool.review.build_report`, the same report as ``labeltool progress --json``.
+the components and three callbacks, each of which first checks, on the server, that the
+request belongs to a logged-in lead (:func:`labeltool.ui.auth.require_user`), so hiding the
+tab from other roles is a convenience, not the protection. Figures come from
+:func:`labeltool.review.build_report`, the same report as ``labeltool progress --json``:
+
+- :func:`dashboard_outputs` (API ``dashboard_refresh``: the tab selected, Refresh): reads the
+  report, shows the totals and the tables, writes the CSVs;
+- :func:`dashboard_charts` (chained right after it): draws the three charts from that same
+  report, so the numbers are on screen before the pictures are drawn;
+- :func:`dashboard_page` (the video filter or the page changed): the per-video tables again
+  from that report, without reading the store.
+
+Tables that grow with the data are filtered and paged (:data:`PAGE_ROWS` rows a page): the
+videos and the per-video quality and agreement tables by a text filter (name, stratum,
+split, resident) and a page number; throughput shows the newest :data:`THROUGHPUT_ROWS`
+hours. Every table's CSV holds all its rows.
 """
 
 import shutil
 import tempfile
+import threading
 import time
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +34,8 @@ LEAD_ONLY = ("lead",)
 API_NAME = "dashboard_refresh"
 CSV_ROOT = Path(tempfile.gettempdir()) / "labeltool-dashboard"
 CSV_MAX_AGE_S = 3600.0
+PAGE_ROWS = 50
+THROUGHPUT_ROWS = 200
 
 # table shown -> (report table, columns shown)
 SHOWN: dict[str, tuple[str, list[str]]] = {
@@ -36,6 +51,8 @@ SHOWN: dict[str, tuple[str, list[str]]] = {
     "agreement_by_pair": ("agreement_by_pair", []),
     "agreement_by_video": ("agreement_by_video", []),
 }
+PER_VIDEO = ("videos", "quality_by_video", "agreement_by_video")  # filtered and paged
+FILTERED_ON = ("video", "stratum", "split", "assigned")
 
 
 def totals_markdown(report: dict[str, Any]) -> str:
@@ -63,6 +80,26 @@ def totals_markdown(report: dict[str, Any]) -> str:
     return "\n\n".join(lines)
 
 
+def shown_rows(report: dict[str, Any], name: str, *, filter_text: str = "", page: int = 1) -> tuple[list[dict], str]:
+    """The rows of table ``name`` the dashboard shows, and a line saying which of how many (pure)."""
+    rows = report_table(report, SHOWN[name][0])
+    if name == "throughput":
+        newest = sorted(rows, key=lambda r: r["hour"])[-THROUGHPUT_ROWS:]
+        keep = {id(r) for r in newest}
+        return [r for r in rows if id(r) in keep], f"the newest {len(newest)} of {len(rows)} hour rows"
+    if name not in PER_VIDEO:
+        return rows, f"{len(rows)} rows"
+    needle = (filter_text or "").strip().lower()
+    if needle:
+        rows = [r for r in rows if any(needle in str(r.get(k) or "").lower() for k in FILTERED_ON)]
+    pages = max(1, -(-len(rows) // PAGE_ROWS))
+    page = min(max(int(page or 1), 1), pages)
+    first = (page - 1) * PAGE_ROWS
+    part = rows[first:first + PAGE_ROWS]
+    what = f"rows {first + 1 if part else 0}–{first + len(part)} of {len(rows)}, page {page} of {pages}"
+    return part, what + (f" matching {filter_text.strip()!r}" if needle else "")
+
+
 def _frame(rows: list[dict], columns: list[str]):  # pandas.DataFrame
     import pandas as pd
 
@@ -85,21 +122,83 @@ def _csv_dir() -> Path:
     return Path(tempfile.mkdtemp(prefix="report-", dir=CSV_ROOT))
 
 
-def dashboard_outputs(store: Store, request: Any) -> tuple:
-    """Everything the tab shows, for a lead's request (raises ``gr.Error`` for anyone else)."""
-    from labeltool.review.charts import figure_to_png, report_figures
+class _Reports:
+    """The last report each browser session was shown (for its charts and its paging)."""
+
+    def __init__(self, size: int = 64) -> None:
+        self._items: OrderedDict[str, dict[str, Any]] = OrderedDict()
+        self._lock = threading.Lock()
+        self.size = size
+
+    def put(self, key: str, report: dict[str, Any]) -> None:
+        with self._lock:
+            self._items[key] = report
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        with self._lock:
+            return self._items.get(key)
+
+
+_REPORTS = _Reports()
+
+
+def _key(request: Any) -> str:
+    return str(getattr(request, "session_hash", None) or id(request))
+
+
+def _lead(store: Store, request: Any) -> None:
     from labeltool.ui.auth import require_user
 
     require_user(request, store, roles=LEAD_ONLY)
+
+
+def _report_for(store: Store, request: Any) -> dict[str, Any]:
+    report = _REPORTS.get(_key(request))
+    if report is None:
+        report = build_report(store)
+        _REPORTS.put(_key(request), report)
+    return report
+
+
+def _per_video(report: dict[str, Any], filter_text: str, page: Any) -> tuple:
+    tables, lines = [], []
+    for name in PER_VIDEO:
+        rows, line = shown_rows(report, name, filter_text=filter_text, page=page)
+        tables.append(_frame(rows, SHOWN[name][1]))
+        lines.append(line)
+    return (f"Videos: {lines[0]}", *tables)
+
+
+def dashboard_outputs(store: Store, request: Any, filter_text: str = "", page: Any = 1) -> tuple:
+    """Totals, tables and CSVs for a lead's request (raises ``gr.Error`` for anyone else)."""
+    _lead(store, request)
     report = build_report(store)
+    _REPORTS.put(_key(request), report)
     paths = {p.stem: str(p) for p in save_report_csv(report, _csv_dir())}
-    figures = {name: _png_to_rgb(figure_to_png(fig)) for name, fig in report_figures(report).items()}
-    tables = [_frame(report_table(report, table), cols) for table, cols in SHOWN.values()]
+    shown, lines = {}, {}
+    for name, (_table, cols) in SHOWN.items():
+        rows, lines[name] = shown_rows(report, name, filter_text=filter_text, page=page)
+        shown[name] = _frame(rows, cols)
     downloads = [paths[name] for name in SHOWN]
-    return (
-        totals_markdown(report), figures["progress"], figures["throughput"], figures["corrections"],
-        *tables, *downloads, list(paths.values()),
-    )
+    return (totals_markdown(report), f"Videos: {lines['videos']}", *shown.values(), *downloads, list(paths.values()))
+
+
+def dashboard_charts(store: Store, request: Any) -> tuple:
+    """The progress, throughput and corrections charts of the report the tables show."""
+    from labeltool.review.charts import figure_to_png, report_figures
+
+    _lead(store, request)
+    figures = report_figures(_report_for(store, request))
+    return tuple(_png_to_rgb(figure_to_png(figures[name])) for name in ("progress", "throughput", "corrections"))
+
+
+def dashboard_page(store: Store, request: Any, filter_text: str = "", page: Any = 1) -> tuple:
+    """The per-video tables for another filter or page (the report is not read again)."""
+    _lead(store, request)
+    return _per_video(_report_for(store, request), filter_text, page)
 
 
 def build_dashboard(store: Store, *, tab: Any = None) -> None:
@@ -112,21 +211,28 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
         gr.Markdown("### Annotation progress and label quality")
         refresh = gr.Button("Refresh", size="sm", scale=0, elem_id="dashboard-refresh")
     totals = gr.Markdown(elem_id="dashboard-totals")
+    with gr.Row():
+        video_filter = gr.Textbox(label="Filter videos", placeholder="name, stratum, split or resident",
+                                  elem_id="dashboard-filter", scale=3)
+        page = gr.Number(value=1, precision=0, minimum=1, label="Page", elem_id="dashboard-page", scale=1)
+    pager = gr.Markdown(elem_id="dashboard-pager")
     progress_img = gr.Image(label="Progress per video", interactive=False, elem_id="dashboard-progress-chart")
     tables: dict[str, Any] = {}
     buttons: dict[str, Any] = {}
 
     def table(name: str, label: str) -> None:
-        tables[name] = gr.Dataframe(label=label, interactive=False, wrap=True, elem_id=f"dashboard-{name}")
+        tables[name] = gr.Dataframe(label=label, interactive=False, wrap=True, elem_id=f"dashboard-{name}",
+                                    max_height=520)
         buttons[name] = gr.DownloadButton(f"{name}.csv", size="sm", elem_id=f"dashboard-{name}-csv")
 
     with gr.Tabs():
         with gr.Tab("Progress"):
-            table("videos", "Videos (labels = frame × tool)")
+            table("videos", f"Videos (labels = frame × tool; {PAGE_ROWS} a page)")
             table("residents", "Residents")
         with gr.Tab("Throughput"):
-            throughput_img = gr.Image(label="Frames changed per hour", interactive=False, elem_id="dashboard-throughput-chart")
-            table("throughput", "Per user and hour")
+            throughput_img = gr.Image(label="Frames changed per hour (per day or week over longer spans)",
+                                      interactive=False, elem_id="dashboard-throughput-chart")
+            table("throughput", f"Per user and hour (the newest {THROUGHPUT_ROWS}; the CSV has every hour)")
         with gr.Tab("Corrections"):
             corrections_img = gr.Image(label="How far people moved the zero-shot labels", interactive=False,
                                        elem_id="dashboard-corrections-chart")
@@ -137,11 +243,19 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
             table("agreement_by_video", "Inter-annotator agreement by video")
     with gr.Accordion("All tables as CSV", open=False):
         all_csv = gr.File(label="All tables (CSV)", file_count="multiple", interactive=False, elem_id="dashboard-all-csv")
-    outputs = [totals, progress_img, throughput_img, corrections_img,
-               *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
+    outputs = [totals, pager, *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
 
-    def refresh_dashboard(request: gr.Request):  # the annotation makes Gradio pass the request
-        return dashboard_outputs(store, request)
+    def refresh_dashboard(filter_text: str, page_no: Any, request: gr.Request):  # Gradio passes the request
+        return dashboard_outputs(store, request, filter_text, page_no)
+
+    def charts(request: gr.Request):
+        return dashboard_charts(store, request)
+
+    def repage(filter_text: str, page_no: Any, request: gr.Request):
+        return dashboard_page(store, request, filter_text, page_no)
 
     triggers = [refresh.click] + ([tab.select] if tab is not None else [])
-    gr.on(triggers, refresh_dashboard, inputs=None, outputs=outputs, api_name=API_NAME)
+    gr.on(triggers, refresh_dashboard, inputs=[video_filter, page], outputs=outputs, api_name=API_NAME).then(
+        charts, inputs=None, outputs=[progress_img, throughput_img, corrections_img], api_name="dashboard_charts")
+    gr.on([video_filter.submit, page.change], repage, inputs=[video_filter, page],
+          outputs=[pager, *(tables[n] for n in PER_VIDEO)], api_name="dashboard_page")

@@ -17,7 +17,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from labeltool.curate.frames import FrameCache, FrameView, load_view
-from labeltool.curate.queue import FrameItem, frame_items, next_unfinished, visible_videos
+from labeltool.curate.queue import (
+    PICKER_LIMIT,
+    FrameItem,
+    QueueCache,
+    next_unfinished,
+    pick_list,
+    visible_videos,
+)
 from labeltool.curate.users import SessionUser, lane_for
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
@@ -54,6 +61,7 @@ class UiHandlers(EditHandlers):
         self._sam2: Any = None
         self._sam2_lock = threading.Lock()
         self.frames = FrameCache(store)
+        self.queue = QueueCache()  # frame items per video and lane, re-read only where labels changed
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
         self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
 
@@ -71,7 +79,7 @@ class UiHandlers(EditHandlers):
 
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
-        return self.store.read(lambda s: frame_items(s, video_id, lane_for(s, user, video_id)))
+        return self.store.read(lambda s: self.queue.items(s, video_id, lane_for(s, user, video_id)))
 
     def segmenter(self) -> Any:
         """The SAM 2 segmenter when configured (loaded once, on first use)."""
@@ -110,8 +118,23 @@ class UiHandlers(EditHandlers):
             screen.videos = gr.update(choices=[], value=None)
         else:
             screen = self._open(request, vids[0].video_id, None, tool, editor)
-            screen.videos = gr.update(choices=views.video_choices(vids), value=vids[0].video_id)
+            screen.videos = gr.update(choices=views.video_choices(pick_list(vids)), value=vids[0].video_id)
         screen.user, screen.dashboard = shown["user"], shown["dashboard"]
+        return screen
+
+    def on_find(self, text: Any, page: PageState | None, request: Any) -> Screen:
+        """The video picker narrowed to the names holding ``text`` (the open video stays listed)."""
+        import gradio as gr
+
+        user = self.user(request)
+        vids = self.store.read(lambda s: visible_videos(s, user))
+        keep = page.video_id if page is not None else None
+        needle = str(text or "").strip()
+        found = pick_list(vids, needle, keep=keep)
+        matching = sum(needle.lower() in it.name.lower() for it in vids)
+        screen = status_screen(f"{matching} of {len(vids)} videos match {needle!r}"
+                               + (f" (the first {PICKER_LIMIT} listed)" if matching > PICKER_LIMIT else ""), "ok")
+        screen.videos = gr.update(choices=views.video_choices(found), value=keep)
         return screen
 
     def on_video(self, video_id: Any, tool: str, editor: EditorState | None, request: Any) -> Screen:

@@ -142,7 +142,7 @@ def test_resident_cannot_open_the_dashboard(page_for, server):
     assert "31.25" not in page.inner_text("body")
     shot(page, "dashboard_resident_no_tab")
     # the same callback, called directly with the resident's session cookie, is refused
-    posted = page.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": []}),
+    posted = page.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": ["", 1]}),
                                headers={"content-type": "application/json"})
     assert posted.ok, posted.text()
     event_id = posted.json()["event_id"]
@@ -154,7 +154,7 @@ def test_resident_cannot_open_the_dashboard(page_for, server):
 def test_logged_out_api_call_is_refused(server, browser):
     ctx = browser.new_context()
     try:
-        r = ctx.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": []}),
+        r = ctx.request.post(f"{server.url}/gradio_api/call/dashboard_refresh", data=json.dumps({"data": ["", 1]}),
                              headers={"content-type": "application/json"})
         assert r.status == 401 and "not logged in" in r.text()
     finally:

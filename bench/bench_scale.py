@@ -1,0 +1,184 @@
+"""The scaling table: every user-facing operation on stores of 1/8, 1/4, 1/2 and the whole
+JIGSAWS Suturing set (5, 10, 20 and 39 videos of ~1,800 frames), on SQLite and PostgreSQL.
+
+For each size and engine a scale store is built (or taken from the bench cache,
+:mod:`bench.scale.stores`), copied, and measured (:mod:`bench.scale.ops`,
+:mod:`bench.scale.data_ops`): time and peak memory of each operation, store size per frame.
+The growth exponent of each operation is the least-squares slope of log(time) against
+log(frames) over the sizes (1.0 = linear); above 1.1 is flagged. At the largest size the
+browser round trips are measured too (``bench/bench_ui.py``'s in-page timing).
+
+``python -m bench scale`` runs every size; ``make bench`` (``python -m bench`` with no area)
+runs the quick set, 2 and 5 videos. ``BENCH_SCALE_SIZES=5,39`` and
+``BENCH_SCALE_ENGINES=sqlite`` choose others. The machine is shared: every figure is one
+run (handlers: p95 of 30 calls; dashboard and progress: median of 3), with the load average
+printed. Results also go to ``bench/results/scale.json`` and ``scale.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import Row
+
+ALL_SIZES = (5, 10, 20, 39)
+QUICK_SIZES = (2, 5)
+RESULTS = Path(__file__).resolve().parent / "results"
+FLAG = 1.1
+
+
+def _sizes() -> tuple[int, ...]:
+    text = os.environ.get("BENCH_SCALE_SIZES", "")
+    if text == "quick":
+        return QUICK_SIZES
+    return tuple(int(v) for v in text.split(",") if v.strip()) or ALL_SIZES
+
+
+def _engines() -> tuple[str, ...]:
+    text = os.environ.get("BENCH_SCALE_ENGINES", "sqlite,postgresql")
+    return tuple(e.strip() for e in text.split(",") if e.strip())
+
+
+def measure_size(stores, n: int, pool, *, largest: bool) -> dict:
+    """Every operation on a copy of the store of ``n`` videos."""
+    from bench.scale import data_ops, ops
+    from bench.scale.builder import ScaleSpec
+    from bench.scale.stores import depth_model_dir
+    from labeltool.store import Store
+
+    info = stores.built(n, pool)
+    url = stores.work_copy(n)
+    work = stores.folder / "work-files"
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    store = Store.open(url)
+    results: list = []
+    try:
+        size = stores.sizes(url)
+        results += ops.lead_ops(store, url)
+        results += ops.handler_ops(store)
+        results += data_ops.export_ops(store, work, common_route=stores.engine == "sqlite")
+        results.append(data_ops.evaluate_op(store, depth_model_dir()))
+        results.append(data_ops.ingest_op(store, pool, n))
+        results.append(data_ops.propose_op(store, n * int(ops.INGEST_SECONDS * 15)))
+        results += ops.sample_ops(store, ScaleSpec(n))  # a second round: the new, unannotated videos too
+        browser = _browser(store) if largest and os.environ.get("BENCH_SCALE_BROWSER", "1") == "1" else None
+    finally:
+        store.close()
+        stores.drop_work()
+        shutil.rmtree(work, ignore_errors=True)
+    return {"n": n, "frames": info.frames, "build_s": round(info.seconds, 1), "build_steps_s": info.steps_s,
+            "rows": info.rows, "bytes": size, "load": round(os.getloadavg()[0], 2), "browser": browser,
+            "ops": [{"op": m.op, "seconds": m.seconds, "peak_mb": m.peak_mb, **m.extra} for m in results]}
+
+
+def _browser(store) -> dict:
+    from bench.bench_ui import CHROMIUM, _browser
+    from bench.common import percentile
+    from bench.scale.builder import PASSWORD
+    from bench.scale.ops import busiest_resident
+
+    if not Path(CHROMIUM).exists():
+        return {}
+    live = _browser(store, user=busiest_resident(store), password=PASSWORD)
+    return {f"{k} p{q}_ms": round(1000 * percentile(v, q), 1) for k, v in live.items() for q in (50, 95)}
+
+
+def exponent(frames: list[int], seconds: list[float]) -> float | None:
+    """Least-squares slope of log(seconds) on log(frames)."""
+    if len(frames) < 2 or min(seconds) <= 0:
+        return None
+    return float(np.polyfit(np.log(frames), np.log(seconds), 1)[0])
+
+
+def summarise(results: dict[str, list[dict]]) -> list[Row]:
+    """Rows of the bench table: each op at the largest size with its exponent; PG vs SQLite."""
+    rows: list[Row] = []
+    largest = {engine: runs[-1] for engine, runs in results.items() if runs}
+    for engine, runs in results.items():
+        if not runs:
+            continue
+        frames = [r["frames"] for r in runs]
+        last = runs[-1]
+        for op in last["ops"]:
+            series = [next(o["seconds"] for o in r["ops"] if o["op"] == op["op"]) for r in runs]
+            e = exponent(frames, series)
+            base = None
+            if engine == "postgresql" and "sqlite" in largest:
+                base = next((o["seconds"] for o in largest["sqlite"]["ops"] if o["op"] == op["op"]), None)
+            note = f"exponent {e:.2f}" + (" (> 1.1)" if e is not None and e > FLAG else "") if e is not None else ""
+            note += f"; peak +{op['peak_mb']:.0f} MB"
+            rows.append(Row("scale", f"{op['op']}, {engine}, {last['frames']} frames", op["seconds"], "s",
+                            baseline=base, baseline_name="SQLite" if base is not None else "", note=note))
+        rows.append(Row("scale", f"store per frame, {engine}", last["bytes"]["total"] / last["frames"] / 1024, "KB",
+                        note=f"{last['bytes'].get('frame_images', 0) / last['frames'] / 1024:.1f} KB images, "
+                             f"{last['bytes'].get('depth_cache', 0) / last['frames'] / 1024:.1f} KB depth cache"))
+        for key, value in (last.get("browser") or {}).items():
+            rows.append(Row("scale", f"browser {key}, {engine}", value, "ms"))
+    return rows
+
+
+def markdown(results: dict[str, list[dict]]) -> str:
+    """The scaling table: one row per operation, one column per size, the exponent."""
+    out = []
+    for engine, runs in results.items():
+        if not runs:
+            continue
+        head = [f"{r['n']} videos ({r['frames']:,} frames)" for r in runs]
+        out.append(f"\n{engine} (load average at the end of each size: "
+                   f"{', '.join(str(r['load']) for r in runs)})\n")
+        out.append("| operation | " + " | ".join(head) + " | exponent |")
+        out.append("|---|" + "---|" * len(runs) + "---|")
+        for op in runs[-1]["ops"]:
+            cells, series = [], []
+            for r in runs:
+                o = next(x for x in r["ops"] if x["op"] == op["op"])
+                series.append(o["seconds"])
+                t = f"{o['seconds'] * 1000:.0f} ms" if o["seconds"] < 1 else f"{o['seconds']:.2f} s"
+                cells.append(f"{t} / {o['peak_mb']:.0f} MB")
+            e = exponent([r["frames"] for r in runs], series)
+            tail = "-" if e is None else f"{e:.2f}" + (" ⚠" if e > FLAG else "")
+            out.append(f"| {op['op']} | " + " | ".join(cells) + f" | {tail} |")
+        per_frame = [f"{r['bytes']['total'] / r['frames'] / 1024:.1f} KB" for r in runs]
+        out.append("| store size per frame | " + " | ".join(per_frame) + " | |")
+    return "\n".join(out) + "\n"
+
+
+def run() -> list[Row]:
+    from bench.scale.pg import PgCluster
+    from bench.scale.pool import cache_root, load_pool
+    from bench.scale.stores import Stores
+
+    pool = load_pool()
+    sizes = sorted(_sizes())
+    results: dict[str, list[dict]] = {}
+    for engine in _engines():
+        results[engine] = []
+        cluster = PgCluster(cache_root() / "pg") if engine == "postgresql" else None
+        if cluster is not None:
+            cluster.__enter__()
+        try:
+            stores = Stores(engine, cluster)
+            for n in sizes:
+                print(f"scale: {engine}, {n} videos ...", file=sys.stderr, flush=True)
+                results[engine].append(measure_size(stores, n, pool, largest=n == sizes[-1]))
+                RESULTS.mkdir(exist_ok=True)
+                (RESULTS / "scale.json").write_text(json.dumps(results, indent=1, default=str))
+        finally:
+            if cluster is not None:
+                cluster.__exit__(None, None, None)
+    (RESULTS / "scale.md").write_text(markdown(results))
+    print(markdown(results), file=sys.stderr)
+    return summarise(results)
+
+
+if __name__ == "__main__":
+    from bench.common import format_table
+
+    print(format_table(run()))
