@@ -130,6 +130,7 @@ def export_ops(store, work: Path, *, common_route: bool) -> list[Measured]:
         m.extra.update(instances=n, instances_per_s=round(n / m.seconds, 1), min_iou=round(min(ious), 4),
                        median_iou=round(float(np.median(ious)), 4), fidelity_sample=len(ious))
         out[0].extra["vs_common_route"] = round(out[0].extra["instances_per_s"] / m.extra["instances_per_s"], 3)
+        out[0].extra["vs_common_route_cpu"] = round(m.extra["cpu_s"] / out[0].extra["cpu_s"], 3)
         out.append(m)
         shutil.rmtree(target, ignore_errors=True)
     return out

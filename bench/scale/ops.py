@@ -44,7 +44,8 @@ class Measured:
 
 
 def measured(op: str, fn: Callable[[], Any]) -> tuple[Measured, Any]:
-    """Run ``fn`` once: wall time and peak RSS above the RSS before."""
+    """Run ``fn`` once: wall time, CPU time of this process (all its threads) and peak RSS
+    above the RSS before."""
     import gc
 
     gc.collect()
@@ -53,11 +54,11 @@ def measured(op: str, fn: Callable[[], Any]) -> tuple[Measured, Any]:
         Path("/proc/self/clear_refs").write_text("5")  # resets VmHWM to the current RSS
     except OSError:
         pass
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     peak = max(0, _status_kb("VmHWM:") - before) / 1024
-    return Measured(op, seconds, round(peak, 1)), out
+    return Measured(op, seconds, round(peak, 1), {"cpu_s": round(cpu, 3)}), out
 
 
 def repeated(op: str, fn: Callable[[], Any], repeat: int = 3) -> Measured:
@@ -66,6 +67,7 @@ def repeated(op: str, fn: Callable[[], Any], repeat: int = 3) -> Measured:
     runs = [measured(op, fn)[0] for _ in range(repeat)]
     m = Measured(op, statistics.median(r.seconds for r in runs), max(r.peak_mb for r in runs))
     m.extra["runs_s"] = [round(r.seconds, 4) for r in runs]
+    m.extra["cpu_s"] = statistics.median(r.extra["cpu_s"] for r in runs)
     return m
 
 
@@ -139,10 +141,11 @@ def lead_ops(store, url: str) -> list[Measured]:
     from click.testing import CliRunner
 
     from labeltool.cli import cli
-    from labeltool.ui.dashboard import dashboard_outputs
+    from labeltool.ui.dashboard import dashboard_charts, dashboard_outputs
 
     req = request_for(store, "lead")
-    out = [repeated("dashboard refresh", lambda: dashboard_outputs(store, req))]
+    out = [repeated("dashboard refresh (totals, tables, CSVs)", lambda: dashboard_outputs(store, req)),
+           repeated("dashboard charts (right after)", lambda: dashboard_charts(store, req))]
 
     def progress() -> int:
         result = CliRunner().invoke(cli, ["--db", url, "progress", "--json"], catch_exceptions=False)
