@@ -28,11 +28,11 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from labeltool import __version__
-from labeltool.propose.base import FrameLabels, Proposer, VideoInfo
+from labeltool.propose.base import FrameLabels, Proposer, VideoInfo, sample_indices
 from labeltool.store import Store, claims, runs
 from labeltool.store.labels import apply_proposals
 from labeltool.store.runs import run_frames_count
-from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, get_video, list_videos
+from labeltool.store.videos import decode_jpeg_rgb, frame_jpegs, frame_jpegs_at, get_video, list_videos
 
 if TYPE_CHECKING:
     from labeltool.store.models import Run, Video, WorkClaim
@@ -150,6 +150,14 @@ def _decoded(store: Store, block: list[tuple[int, int]]) -> Iterator[tuple[int, 
             yield ids[fid], decode_jpeg_rgb(blobs[fid])
 
 
+def video_sample(store: Store, video_id: int, frame_count: int, size: int) -> list[tuple[int, np.ndarray]]:
+    """``(index, rgb)`` of ``size`` stored frames spread over the whole video (decoded outside
+    the read transaction)."""
+    wanted = sample_indices(frame_count, size)
+    rows = store.read(lambda s: frame_jpegs_at(s, video_id, wanted))
+    return [(index, decode_jpeg_rgb(jpeg)) for index, jpeg in rows]
+
+
 def _write_frame(store: Store, run_id: int, frame_id: int, labels: FrameLabels) -> list[str]:
     def _tx(session: Session) -> list[str]:
         results = apply_proposals(session, [(frame_id, rec) for rec in labels.values()], run_id=run_id)
@@ -180,6 +188,8 @@ def run_proposer(
         chosen = [get_video(session, v) for v in videos] if videos else list_videos(session)
         return [(v, frames_to_do(session, run_id, v.id), v.frame_count) for v in chosen]
 
+    chosen = store.read(lambda s: [get_video(s, v) for v in videos] if videos else list_videos(s))
+    proposer.check_videos([_info(v) for v in chosen])  # before anything is written
     run_id, resumed = open_run(store, proposer, new_run=new_run)
     plan = store.read(_plan)
     summary = RunSummary(run_id=run_id, proposer=proposer.name, resumed=resumed, videos=[v.name for v, _, _ in plan])
@@ -200,8 +210,9 @@ def run_proposer(
             held = claim
             video = videos_by_id[claim.video_id]
             todo = store.read(lambda s, vid=video.id: frames_to_do(s, run_id, vid))
-            info = VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
-                             fps=video.stored_fps, frame_count=video.frame_count)
+            info = _info(video)
+            if proposer.video_sample_size and todo:
+                proposer.prepare_video(info, video_sample(store, video.id, video.frame_count, proposer.video_sample_size))
             for block in _contiguous(todo):
                 if max_frames is not None and summary.frames_done >= max_frames:
                     break
@@ -229,6 +240,11 @@ def run_proposer(
         summary.seconds = time.perf_counter() - t0
         store.write(lambda s: runs.set_run_status(s, run_id, status))
     return summary
+
+
+def _info(video: Video) -> VideoInfo:
+    return VideoInfo(video_id=video.id, name=video.name, size_wh=(video.width, video.height),
+                     fps=video.stored_fps, frame_count=video.frame_count)
 
 
 def frames_to_do_any(store: Store, run_id: int, video_id: int) -> bool:
