@@ -1,7 +1,7 @@
 """scale: indexes the hot paths need, proposal flags outside the payload
 
 Revision ID: 0004_scale_indexes
-Revises: 0001
+Revises: 0002_models
 Create Date: 2026-12-16 18:00:00
 
 - ``ix_labels_status_lane_frame`` (status, lane, frame_id) replaces ``ix_labels_status``: the
@@ -16,7 +16,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0004_scale_indexes"
-down_revision = "0001"
+down_revision = "0002_models"
 branch_labels = None
 depends_on = None
 
