@@ -74,8 +74,17 @@ def pool_walk(pool: FramePool, i: int, n: int) -> np.ndarray:
 
 @dataclass
 class ScaleSpec:
+    """``n_videos`` Suturing trials; ``length_scale`` shortens every video (tests: a small store
+    with every kind of row), ``frames_per_video`` is the sample's frames per picked video."""
+
     n_videos: int
     residents: tuple[str, ...] = RESIDENTS
+    length_scale: float = 1.0
+    frames_per_video: int = FRAMES_PER_VIDEO
+
+    def length(self, i: int) -> int:
+        """Stored frames of video ``i``."""
+        return max(2 * self.frames_per_video, round(video_length(i) * self.length_scale))
 
     @property
     def n_sample(self) -> int:
@@ -184,7 +193,7 @@ def _videos_and_proposals(store, pool: FramePool, spec: ScaleSpec, masks: _Masks
     total = 0
     video_ids = []
     for i, (name, surgeon, skill) in enumerate(trials(spec.n_videos)):
-        new = _new_video(pool, i, name, surgeon, skill, video_length(i), task="Suturing")
+        new = _new_video(pool, i, name, surgeon, skill, spec.length(i), task="Suturing")
 
         def write(session, new=new, i=i) -> int:
             video = insert_video(session, new)
@@ -217,7 +226,7 @@ def _sample_and_assign(store, spec: ScaleSpec) -> dict[int, tuple[str, str | Non
 
     store.write(users)
     plan = run_sample(store, SampleOptions(n=spec.n_sample, n_val=spec.n_val, seed=0, batch="scale-build",
-                                           frames_per_video=FRAMES_PER_VIDEO))
+                                           frames_per_video=spec.frames_per_video))
     result = store.write(lambda s: assign_videos(s, list(spec.residents)))
     picked = sorted(plan.picked, key=lambda d: d.name)
     owners: dict[int, tuple[str, str | None]] = {}

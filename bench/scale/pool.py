@@ -71,14 +71,15 @@ class FramePool:
         return cv2.imdecode(np.frombuffer(self.jpegs[p], np.uint8), cv2.IMREAD_COLOR)
 
 
-def _render(work: Path) -> FramePool:
+def render_pool(work: Path, *, n_videos: int = POOL_VIDEOS, seconds: float = POOL_SECONDS) -> FramePool:
+    """Render ``n_videos`` synthetic videos of ``seconds`` into ``work`` and read the pool from them."""
     from labeltool.images import bgr_to_jpeg
     from labeltool.ingest.jigsaws import load_kinematics
     from labeltool.ingest.video import iter_frames
     from labeltool.synth import generate_dataset, load_ground_truth
     from labeltool.track3d.depth.cache import encode_map
 
-    generate_dataset(work, n_videos=POOL_VIDEOS, seed=POOL_SEED, duration_s=POOL_SECONDS, scene="jigsaws")
+    generate_dataset(work, n_videos=n_videos, seed=POOL_SEED, duration_s=seconds, scene="jigsaws")
     jpegs, masks, tips, visible, rows, depth, segment = [], [], [], [], [], [], []
     for k, video in enumerate(sorted((work / "Suturing" / "video").glob("*.avi"))):
         trial = video.stem.removesuffix("_capture1")
@@ -129,7 +130,7 @@ def load_pool() -> FramePool:
     if not (folder / "pool.json").is_file():
         work = folder.with_name(folder.name + ".render")
         shutil.rmtree(work, ignore_errors=True)
-        pool = _render(work)
+        pool = render_pool(work)
         tmp = folder.with_name(folder.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
         _save(pool, tmp)

@@ -124,15 +124,17 @@ def load_facts(session: Session) -> dict[str, Any]:
     for chunk in _chunks(whole):
         for fid, vid in session.execute(select(Frame.id, Frame.video_id).where(Frame.video_id.in_(chunk))):
             assigned_all.setdefault(vname[vid], set()).add(int(fid))
+    # by person (the index on user_id, created_at: the machine's "propose" revisions stay
+    # unread), then in the order they were made
     revisions = [
         RevisionFact(name(uid), vname[vid], f, action, created)
-        for uid, f, vid, action, created in session.execute(
-            select(Revision.user_id, Label.frame_id, Frame.video_id, Revision.action, Revision.created_at)
+        for _id, uid, f, vid, action, created in sorted(session.execute(
+            select(Revision.id, Revision.user_id, Label.frame_id, Frame.video_id, Revision.action,
+                   Revision.created_at)
             .join(Label, Label.id == Revision.label_id)
             .join(Frame, Frame.id == Label.frame_id)
-            .where(Revision.user_id.is_not(None), Revision.action != "propose")
-            .order_by(Revision.id)
-        )
+            .where(Revision.user_id.in_(list(users)), Revision.action != "propose")
+        ).all())
     ]
     strata = _strata(session)
     stratum_of = {vname[v]: s for v, (s, _b) in strata.items()}
