@@ -33,3 +33,18 @@ def test_iou_is_symmetric_bounded_and_agrees(h, w, data):
     assert 0.0 <= iou <= 1.0 and iou == mask_iou(b, a)
     assert abs(rle_iou(mask_to_rle(a), mask_to_rle(b)) - iou) < 1e-9
     assert mask_iou(a, a) == 1.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(masks, st.data())
+def test_rle_to_crop_is_the_mask_inside_the_box(mask, data):
+    from labeltool.masks import rle_to_crop
+
+    h, w = mask.shape
+    x0 = data.draw(st.integers(0, w - 1))
+    y0 = data.draw(st.integers(0, h - 1))
+    x1 = data.draw(st.integers(x0 + 1, w))
+    y1 = data.draw(st.integers(y0 + 1, h))
+    crop = rle_to_crop(mask_to_rle(mask), (x0, y0, x1, y1))
+    np.testing.assert_array_equal(crop, mask[y0:y1, x0:x1])
+    assert crop.flags["C_CONTIGUOUS"]

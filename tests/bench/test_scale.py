@@ -139,6 +139,27 @@ def test_revisions_by_residents_in_working_hours_and_the_depth_cache(built):
     assert depth == labelled > 0
 
 
+def test_done_counts_in_one_query_agree_with_each_frames_labels(built):
+    from labeltool.curate.service import done_frame_counts
+
+    store, _info = built
+    done = set(LabelStatus.values(LabelStatus.DONE))
+
+    def read(s):
+        return done_frame_counts(s), s.execute(
+            select(Frame.video_id, Label.frame_id, Label.lane, Label.status).join(Frame, Frame.id == Label.frame_id)).all()
+
+    counts, rows = store.read(read)
+    per_frame: dict[tuple[int, int, int], list[str]] = {}
+    for vid, fid, lane, st in rows:
+        per_frame.setdefault((vid, lane, fid), []).append(st)
+    expected: dict[tuple[int, int], int] = {}
+    for (vid, lane, _fid), statuses in per_frame.items():
+        if len(statuses) == 2 and set(statuses) <= done:
+            expected[(vid, lane)] = expected.get((vid, lane), 0) + 1
+    assert counts == expected and any(lane == 1 for _v, lane in counts)
+
+
 def _resident_session(store):
     from bench.scale.ops import busiest_resident, request_for
     from labeltool.ui.handlers import UiHandlers

@@ -91,3 +91,16 @@ def test_a_second_annotator_lane_is_ranked_by_the_proposals(ui_store, videos):
     items = ui_store.read(lambda s: frame_items(s, videos[B], 1))
     assert all(it.status == {"left": None, "right": None} for it in items)  # nothing saved in lane 1 yet
     assert max(it.hardness for it in items) > 0.0  # ...but the proposals' scores still rank the frames
+
+
+def test_pick_list_finds_by_name_caps_the_list_and_keeps_the_open_video():
+    from labeltool.curate.queue import VideoItem, pick_list
+
+    items = [VideoItem(video_id=i, name=f"Suturing_{'BC'[i % 2]}{i:03d}", lane=0, picked=False, frames=10, done=0)
+             for i in range(250)]
+    assert [it.video_id for it in pick_list(items)] == list(range(100))  # the picker's first page
+    found = pick_list(items, " c00", limit=3)  # any case, spaces trimmed
+    assert [it.name for it in found] == ["Suturing_C001", "Suturing_C003", "Suturing_C005"]
+    kept = pick_list(items, "C00", limit=3, keep=200)  # the open video stays listed
+    assert [it.video_id for it in kept] == [1, 3, 5, 200]
+    assert pick_list(items, "Knot") == [] and pick_list(items, "B2", keep=4)[-1].video_id == 4

@@ -1,5 +1,6 @@
 """The store opens by migrating; models and migrations agree."""
 
+import json
 import multiprocessing as mp
 from pathlib import Path
 
@@ -60,3 +61,37 @@ def test_store_opened_concurrently_by_two_processes(tmp_path: Path):
     with engine.connect() as conn:
         assert conn.exec_driver_sql("SELECT count(*) FROM users").scalar() == 2
     engine.dispose()
+
+
+def test_scale_indexes_migration_copies_proposal_flags(any_db_url: str):
+    """0004_scale_indexes on a store that already holds proposals: ``flags`` is filled from the payload."""
+    from sqlalchemy import text
+
+    from labeltool.store.db import upgrade
+
+    engine = create_store_engine(any_db_url)
+    try:
+        upgrade(engine, "0002_models")
+        flags = {"iou_prev": 0.93, "tip_jump_px": 4.5, "tool_missing": False}
+        with engine.begin() as conn:
+            conn.execute(text(
+                "INSERT INTO videos (name, source_path, content_hash, native_fps, stored_fps, native_width, "
+                "native_height, width, height, native_frame_count, frame_count, ingested_at) VALUES "
+                "('v', '/v.avi', 'h', 30, 15, 64, 48, 64, 48, 2, 1, CURRENT_TIMESTAMP)"))
+            conn.execute(text("INSERT INTO frames (video_id, \"index\", source_index, timestamp_s) "
+                              "SELECT id, 0, 0, 0.0 FROM videos"))
+            conn.execute(text(
+                "INSERT INTO runs (proposer, model_ids, params, code_version, status, started_at, frames_done) "
+                "VALUES ('classical', '{}', '{}', 'x', 'finished', CURRENT_TIMESTAMP, 1)"))
+            conn.execute(text(
+                "INSERT INTO proposals (run_id, frame_id, tool, payload, area, score, created_at) "
+                "SELECT runs.id, frames.id, 'left', :payload, 0, 0.5, CURRENT_TIMESTAMP FROM runs, frames"),
+                {"payload": json.dumps({"tool": "left", "flags": flags})})
+        upgrade(engine)
+        with engine.connect() as conn:
+            stored = conn.execute(text("SELECT flags FROM proposals")).scalar_one()
+            names = {ix["name"] for ix in inspect(conn).get_indexes("labels")}
+        assert (json.loads(stored) if isinstance(stored, str) else stored) == flags
+        assert "ix_labels_status_lane_frame" in names and "ix_labels_status" not in names
+    finally:
+        engine.dispose()
