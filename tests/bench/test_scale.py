@@ -198,6 +198,15 @@ def _sample(store):
     store.write(lambda s: assign_videos(s, list(RESIDENTS), batch="again"))
 
 
+def test_the_plan_check_sees_a_full_scan(built):
+    store, _info = built
+    with captured(store) as statements:
+        store.read(lambda s: s.scalar(select(func.count()).select_from(Label).where(Label.score > 0.5)))
+        store.read(lambda s: s.scalar(select(func.count()).select_from(Label).where(Label.frame_id == 1)))
+    scans = full_scans(store, statements, ("labels", "revisions"))
+    assert len(scans) == 1 and "score" in scans[0][1]  # no index on score; frame_id has one
+
+
 @pytest.mark.parametrize("work", [_lead, _resident_session, _sample])
 def test_hot_paths_scan_no_labels_or_revisions(built, work):
     store, _info = built
