@@ -124,8 +124,32 @@ def summarise(results: dict[str, list[dict]]) -> list[Row]:
     return rows
 
 
+def _op(run: dict, name: str) -> dict | None:
+    return next((o for o in run["ops"] if o["op"] == name), None)
+
+
+def _exponents(runs: list[dict], name: str) -> tuple[float | None, float | None]:
+    """The growth exponent of an operation's wall time and of its CPU time (``None``: not known)."""
+    frames = [r["frames"] for r in runs]
+    ops = [_op(r, name) for r in runs]
+    if any(o is None for o in ops):
+        return None, None
+    wall = exponent(frames, [o["seconds"] for o in ops])
+    cpu = exponent(frames, [o["cpu_s"] for o in ops]) if all(o.get("cpu_s") for o in ops) else None
+    return wall, cpu
+
+
+def _fmt_s(seconds: float) -> str:
+    return f"{seconds * 1000:.0f} ms" if seconds < 1 else f"{seconds:.2f} s"
+
+
+def _fmt_e(e: float | None) -> str:
+    return "-" if e is None else f"{e:.2f}" + (" ⚠" if e > FLAG else "")
+
+
 def markdown(results: dict[str, list[dict]]) -> str:
-    """The scaling table: one row per operation, one column per size, the exponent."""
+    """The scaling table: one row per operation, one column per size (wall time / peak memory,
+    CPU seconds of this process in brackets), the exponents of wall and CPU time; the targets."""
     out = []
     for engine, runs in results.items():
         if not runs:
@@ -133,21 +157,80 @@ def markdown(results: dict[str, list[dict]]) -> str:
         head = [f"{r['n']} videos ({r['frames']:,} frames)" for r in runs]
         out.append(f"\n{engine} (load average at the end of each size: "
                    f"{', '.join(str(r['load']) for r in runs)})\n")
-        out.append("| operation | " + " | ".join(head) + " | exponent |")
-        out.append("|---|" + "---|" * len(runs) + "---|")
+        out.append("| operation | " + " | ".join(head) + " | exponent wall | exponent CPU |")
+        out.append("|---|" + "---|" * len(runs) + "---|---|")
         for op in runs[-1]["ops"]:
-            cells, series = [], []
+            cells = []
             for r in runs:
-                o = next(x for x in r["ops"] if x["op"] == op["op"])
-                series.append(o["seconds"])
-                t = f"{o['seconds'] * 1000:.0f} ms" if o["seconds"] < 1 else f"{o['seconds']:.2f} s"
-                cells.append(f"{t} / {o['peak_mb']:.0f} MB")
-            e = exponent([r["frames"] for r in runs], series)
-            tail = "-" if e is None else f"{e:.2f}" + (" ⚠" if e > FLAG else "")
-            out.append(f"| {op['op']} | " + " | ".join(cells) + f" | {tail} |")
+                o = _op(r, op["op"])
+                cpu = f" ({o['cpu_s']:.2f} s CPU)" if o and o.get("cpu_s") is not None and o["seconds"] >= 1 else ""
+                cells.append("-" if o is None else f"{_fmt_s(o['seconds'])}{cpu} / {o['peak_mb']:.0f} MB")
+            wall, cpu = _exponents(runs, op["op"])
+            out.append(f"| {op['op']} | " + " | ".join(cells) + f" | {_fmt_e(wall)} | {_fmt_e(cpu)} |")
         per_frame = [f"{r['bytes']['total'] / r['frames'] / 1024:.1f} KB" for r in runs]
-        out.append("| store size per frame | " + " | ".join(per_frame) + " | |")
+        out.append("| store size per frame | " + " | ".join(per_frame) + " | | |")
+        no_cache = [f"{(r['bytes']['total'] - r['bytes'].get('depth_cache', 0)) / r['frames'] / 1024:.1f} KB"
+                    for r in runs]
+        out.append("| the same without the depth cache | " + " | ".join(no_cache) + " | | |")
+    out += ["", targets_markdown(results)]
     return "\n".join(out) + "\n"
+
+
+def targets(results: dict[str, list[dict]]) -> list[tuple[str, str, str, str]]:
+    """``(target, engine, figure at the largest size, met?)`` of each target of the issue."""
+    rows: list[tuple[str, str, str, str]] = []
+
+    def add(target: str, engine: str, figure: str, ok: bool | None) -> None:
+        rows.append((target, engine, figure, "-" if ok is None else ("met" if ok else "**not met**")))
+
+    for engine, runs in results.items():
+        if not runs:
+            continue
+        last = runs[-1]
+        sec = lambda name, last=last: (_op(last, name) or {}).get("seconds")  # noqa: E731
+        refresh, charts = sec("dashboard refresh (totals, tables, CSVs)"), sec("dashboard charts (right after)")
+        if refresh is not None:
+            add("dashboard refresh ≤ 1 s (tables; charts follow)", engine,
+                f"{_fmt_s(refresh)} (+ charts {_fmt_s(charts or 0)})", refresh <= 1.0)
+        for name, limit, label in (("UI next frame p95", 0.030, "next-frame handler p95 ≤ 30 ms"),
+                                   ("progress --json", 2.0, "progress --json ≤ 2 s"), ("sample", 5.0, "sample ≤ 5 s")):
+            if sec(name) is not None:
+                add(label, engine, _fmt_s(sec(name)), sec(name) <= limit)
+        browser = last.get("browser") or {}
+        for key, limit, label in (("next p95_ms", 150, "browser next frame p95 ≤ 150 ms"),
+                                  ("save p95_ms", 50, "browser save p95 ≤ 50 ms")):
+            if key in browser:
+                add(label, engine, f"{browser[key]:.0f} ms", browser[key] <= limit)
+        yolo = _op(last, "export yolo")
+        if yolo and "vs_common_route" in yolo:
+            add("export ≥ 1.5× the common route's instances/s, fidelity kept", engine,
+                f"{yolo['instances']:,} instances: {yolo['vs_common_route']:.2f}× wall, "
+                f"{yolo['vs_common_route_cpu']:.2f}× CPU; min IoU {yolo['min_iou']}",
+                yolo["vs_common_route_cpu"] >= 1.5 and yolo["min_iou"] >= 0.99)
+        ingest = _op(last, "ingest")
+        if ingest:
+            add("ingest ≥ 0.85× raw decode+resize", engine, f"{ingest['ratio_vs_raw']:.2f}×",
+                ingest["ratio_vs_raw"] >= 0.85)
+        kb = last["bytes"]["total"] / last["frames"] / 1024
+        kb_nc = (last["bytes"]["total"] - last["bytes"].get("depth_cache", 0)) / last["frames"] / 1024
+        add("store ≤ 60 KB per frame with images", engine, f"{kb:.1f} KB ({kb_nc:.1f} KB without the depth cache)",
+            kb <= 60)
+    if results.get("postgresql") and results.get("sqlite"):
+        pg = results["postgresql"][-1]
+        lite = next((r for r in results["sqlite"] if r["n"] == pg["n"]), None)
+        if lite is not None:
+            worst = max(((o["seconds"] / b["seconds"], o["op"]) for o in pg["ops"]
+                         if (b := _op(lite, o["op"])) and b["seconds"] > 0), default=None)
+            if worst:
+                add("PostgreSQL within 1.5× SQLite for every row", f"{pg['n']} videos",
+                    f"worst {worst[0]:.2f}× ({worst[1]})", worst[0] <= 1.5)
+    return rows
+
+
+def targets_markdown(results: dict[str, list[dict]]) -> str:
+    lines = ["| target | engine | figure at the largest size | |", "|---|---|---|---|"]
+    lines += [f"| {t} | {e} | {f} | {ok} |" for t, e, f, ok in targets(results)]
+    return "\n".join(lines)
 
 
 def run() -> list[Row]:
@@ -181,4 +264,7 @@ def run() -> list[Row]:
 if __name__ == "__main__":
     from bench.common import format_table
 
-    print(format_table(run()))
+    if sys.argv[1:] == ["--from-json"]:  # the tables again from bench/results/scale.json, nothing measured
+        print(markdown(json.loads((RESULTS / "scale.json").read_text())))
+    else:
+        print(format_table(run()))

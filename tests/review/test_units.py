@@ -51,3 +51,19 @@ def test_corrections_and_csv():
     assert summary["mean_iou"] == 0.75 and summary["unchanged_pct"] == 50.0
     text = rows_to_csv_text([{"a": 1, "b": None}, {"a": 2, "c": "x,y"}])
     assert text == 'a,b,c\n1,,\n2,,"x,y"\n'
+
+
+def test_charts_aggregate_when_the_store_grows():
+    from labeltool.review.charts import progress_bars, throughput_buckets
+
+    rows = [{"video": f"v{i:02d}", "stratum": "NB" if i % 3 else "EC", "labels": 10, "to_do": 4, "corrected": 1,
+             "accepted": 5, "rejected": 1, "absent": 0, "done_pct": 60.0} for i in range(45)]
+    assert progress_bars(rows[:40]) == rows[:40]  # one bar per video up to 40
+    bars = progress_bars(rows)
+    assert [b["video"] for b in bars] == ["EC (15 videos)", "NB (30 videos)"]
+    assert bars[1]["labels"] == 300 and bars[1]["accepted"] == 150 and bars[1]["done_pct"] == 60.0
+    hours = [{"user": "ana", "hour": f"2026-09-{d:02d} {h:02d}:00", "frames": 2} for d in range(1, 29) for h in (9, 14)]
+    unit, frames = throughput_buckets(hours)  # 56 hours > 40 buckets: per day, 28 days
+    assert unit == "day" and len(frames) == 28 and frames[("ana", "2026-09-03")] == 4
+    unit, frames = throughput_buckets(hours, max_buckets=10)  # 28 days > 10: per ISO week
+    assert unit == "week" and sum(frames.values()) == 112 and ("ana", "2026-W36") in frames
