@@ -160,6 +160,39 @@ def test_done_counts_in_one_query_agree_with_each_frames_labels(built):
     assert counts == expected and any(lane == 1 for _v, lane in counts)
 
 
+def test_the_queue_cache_answers_what_frame_items_would(built):
+    """After saves in both lanes and a new sample, the cache re-reads what changed and agrees."""
+    from labeltool.curate.frames import current_records
+    from labeltool.curate.queue import QueueCache, frame_items
+    from labeltool.store.labels import save_label
+
+    store, _info = built
+    cache = QueueCache()
+    pairs = store.read(lambda s: [tuple(r) for r in s.execute(
+        select(Assignment.video_id, Assignment.lane).where(Assignment.active.is_(True)).order_by(Assignment.id))])
+
+    def agree() -> None:
+        for vid, lane in pairs:
+            got = store.read(lambda s, vid=vid, lane=lane: cache.items(s, vid, lane))
+            assert got == store.read(lambda s, vid=vid, lane=lane: frame_items(s, vid, lane)), (vid, lane)
+
+    agree()
+    lane1 = [p for p in pairs if p[1] == 1]
+    assert lane1
+    for vid, lane in [pairs[0], lane1[0]]:
+        def change(s, vid=vid, lane=lane) -> None:
+            uid = s.scalar(select(User.id).where(User.name == RESIDENTS[0]))
+            for frame in s.scalars(select(Frame).where(Frame.video_id == vid).order_by(Frame.index).limit(3)):
+                cur = current_records(s, frame, lane)["left"]
+                save_label(s, cur.with_changes(status=LabelStatus.REJECTED), frame_id=frame.id,
+                           expected_version=cur.version, user_id=uid, action="reject", lane=lane)
+
+        store.write(change)
+    agree()
+    _sample(store)  # new selections: the cache recomputes those videos
+    agree()
+
+
 def _resident_session(store):
     from bench.scale.ops import busiest_resident, request_for
     from labeltool.ui.handlers import UiHandlers
@@ -191,11 +224,14 @@ def _lead(store):
 
 
 def _sample(store):
+    import uuid
+
     from labeltool.sample import SampleOptions, assign_videos, run_sample
 
-    run_sample(store, SampleOptions(n=SPEC.n_sample, n_val=SPEC.n_val, seed=1, include_picked=True, batch="again",
+    batch = f"again-{uuid.uuid4().hex[:6]}"
+    run_sample(store, SampleOptions(n=1, n_val=0, seed=1, include_picked=True, batch=batch,
                                     frames_per_video=SPEC.frames_per_video))
-    store.write(lambda s: assign_videos(s, list(RESIDENTS), batch="again"))
+    store.write(lambda s: assign_videos(s, list(RESIDENTS), batch=batch))
 
 
 def test_the_plan_check_sees_a_full_scan(built):
