@@ -32,6 +32,8 @@ from labeltool.store.models import (
 )
 from tests.bench.plans import captured, full_scans
 
+pytestmark = pytest.mark.slow  # a pool rendered and a store built per engine: ~30 s in all on an idle machine
+
 SPEC = ScaleSpec(4, length_scale=0.1, frames_per_video=20)
 
 
