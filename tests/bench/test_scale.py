@@ -32,7 +32,7 @@ from labeltool.store.models import (
 )
 from tests.bench.plans import captured, full_scans
 
-pytestmark = pytest.mark.slow  # a pool rendered and a store built per engine: ~30 s in all on an idle machine
+pytestmark = pytest.mark.slow  # one frame pool rendered and one store built per engine (module fixtures)
 
 SPEC = ScaleSpec(4, length_scale=0.1, frames_per_video=20)
 
