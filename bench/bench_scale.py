@@ -221,9 +221,14 @@ def targets(results: dict[str, list[dict]]) -> list[tuple[str, str, str, str]]:
         if lite is not None:
             worst = max(((o["seconds"] / b["seconds"], o["op"]) for o in pg["ops"]
                          if (b := _op(lite, o["op"])) and b["seconds"] > 0), default=None)
+            cpu = max(((o["cpu_s"] / b["cpu_s"], o["op"]) for o in pg["ops"]
+                       if (b := _op(lite, o["op"])) and b.get("cpu_s") and o.get("cpu_s") and b["seconds"] >= 1),
+                      default=None)
             if worst:
+                note = f"; the client's CPU time at most {cpu[0]:.2f}× ({cpu[1]}) for calls of 1 s or more" if cpu else ""
                 add("PostgreSQL within 1.5× SQLite for every row", f"{pg['n']} videos",
-                    f"worst {worst[0]:.2f}× ({worst[1]})", worst[0] <= 1.5)
+                    f"wall: worst {worst[0]:.2f}× ({worst[1]}), load {pg['load']} against {lite['load']}{note}",
+                    worst[0] <= 1.5)
     return rows
 
 
