@@ -86,7 +86,11 @@ def _browser(store) -> dict:
 
     if not Path(CHROMIUM).exists():
         return {}
-    live = _browser(store, user=busiest_resident(store), password=PASSWORD)
+    try:
+        live = _browser(store, user=busiest_resident(store), password=PASSWORD)
+    except Exception as exc:  # e.g. the page's own wait timed out: say so, keep the other figures
+        print(f"scale: browser round trips failed: {exc}", file=sys.stderr, flush=True)
+        return {"error": str(exc).splitlines()[0]}
     return {f"{k} p{q}_ms": round(1000 * percentile(v, q), 1) for k, v in live.items() for q in (50, 95)}
 
 
@@ -120,7 +124,8 @@ def summarise(results: dict[str, list[dict]]) -> list[Row]:
                         note=f"{last['bytes'].get('frame_images', 0) / last['frames'] / 1024:.1f} KB images, "
                              f"{last['bytes'].get('depth_cache', 0) / last['frames'] / 1024:.1f} KB depth cache"))
         for key, value in (last.get("browser") or {}).items():
-            rows.append(Row("scale", f"browser {key}, {engine}", value, "ms"))
+            if key != "error":
+                rows.append(Row("scale", f"browser {key}, {engine}", value, "ms"))
     return rows
 
 
