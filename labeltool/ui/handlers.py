@@ -18,7 +18,15 @@ from typing import Any
 
 from labeltool.curate.frames import FrameCache, FrameView, load_view
 from labeltool.curate.gold import timeline_gold
-from labeltool.curate.queue import FrameItem, frame_items_for, next_unfinished, visible_videos
+from labeltool.curate.queue import (
+    PICKER_LIMIT,
+    FrameItem,
+    QueueCache,
+    frame_items_for,
+    next_unfinished,
+    pick_list,
+    visible_videos,
+)
 from labeltool.curate.users import SessionUser
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
@@ -55,6 +63,7 @@ class UiHandlers(EditHandlers):
         self._sam2: Any = None
         self._sam2_lock = threading.Lock()
         self.frames = FrameCache(store)
+        self.queue = QueueCache()  # frame items per video and lane, re-read only where labels changed
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
         self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
         self.cancels = Cancels()   # running propagations, by page
@@ -73,7 +82,7 @@ class UiHandlers(EditHandlers):
 
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
-        return self.store.read(lambda s: frame_items_for(s, user, video_id))
+        return self.store.read(lambda s: frame_items_for(s, user, video_id, self.queue))
 
     def gold(self, user: SessionUser, video_id: int) -> set[int]:
         """Gold frame ids to mark on the timeline: for leads and engineers only (residents see none)."""
@@ -120,7 +129,7 @@ class UiHandlers(EditHandlers):
             video_id, index = _deep_link(request, {v.video_id for v in vids})
             video_id = vids[0].video_id if video_id is None else video_id
             screen = self._open(request, video_id, index, tool, editor)
-            screen.videos = gr.update(choices=views.video_choices(vids), value=video_id)
+            screen.videos = gr.update(choices=views.video_choices(pick_list(vids, keep=video_id)), value=video_id)
         screen.user, screen.dashboard = views.user_html(user), gr.update(visible=lead)
         screen.lead_tools = gr.update(visible=lead)
         return screen
@@ -134,6 +143,21 @@ class UiHandlers(EditHandlers):
             return status_screen(mark_from_page(self.store, self.user(request), p.video_id, p.frame_index), "ok")
         except StoreError as exc:
             return status_screen(str(exc), "error")
+
+    def on_find(self, text: Any, page: PageState | None, request: Any) -> Screen:
+        """The video picker narrowed to the names holding ``text`` (the open video stays listed)."""
+        import gradio as gr
+
+        user = self.user(request)
+        vids = self.store.read(lambda s: visible_videos(s, user))
+        keep = page.video_id if page is not None else None
+        needle = str(text or "").strip()
+        found = pick_list(vids, needle, keep=keep)
+        matching = sum(needle.lower() in it.name.lower() for it in vids)
+        screen = status_screen(f"{matching} of {len(vids)} videos match {needle!r}"
+                               + (f" (the first {PICKER_LIMIT} listed)" if matching > PICKER_LIMIT else ""), "ok")
+        screen.videos = gr.update(choices=views.video_choices(found), value=keep)
+        return screen
 
     def on_video(self, video_id: Any, tool: str, editor: EditorState | None, request: Any) -> Screen:
         if video_id in (None, ""):
