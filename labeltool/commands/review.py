@@ -101,7 +101,7 @@ def assign(ref: StoreRef, residents: str, lane: int, batch: str | None, video: s
               help="Write the charts as DIR/<chart>.png.")
 @pass_store
 def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Path | None) -> None:
-    """Annotation progress, throughput, label quality and inter-annotator agreement."""
+    """Annotation progress, throughput, label quality, inter-annotator agreement and effort."""
     from labeltool.review import build_report, save_report_csv
 
     report = build_report(ref.get())
@@ -131,5 +131,11 @@ def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Pat
         a = report["agreement"]
         _echo_table(a["overall"] + [{**r, "group": r["pair"]} for r in a["by_pair"]],
                     ["group", "n", "mean_iou", "median_iou", "mean_tip_px", "median_tip_px"])
+        click.echo("effort per proposer (edits per accepted label, active seconds per finished frame):")
+        e = report["effort"]
+        _echo_table(e["overall"] + [{**r, "group": r["proposer"]} for r in e["by_proposer"]]
+                    + [{**r, "group": f"resident {r['resident']}"} for r in e["by_resident"]],
+                    ["group", "accepted", "edits_per_label", "frames_done", "active_s_per_frame", "proposals",
+                     "unmodified_pct", "median_correction_iou"])
     for path in written:
         click.echo(f"wrote {path}", err=True)

@@ -109,6 +109,8 @@ def _write(
         proposed = change(current)
         saved, warnings, changed = dict(current), [], False
         for tool, record in proposed.items():
+            if record is current[tool]:  # the action changes nothing (e.g. the editor echoing its layer)
+                continue
             record, warn = _finalize(record)
             warnings += warn
             if _same(record, current[tool]):

@@ -3,7 +3,10 @@
 :func:`build_report` returns one JSON-safe dict (what ``labeltool progress --json`` prints
 and what the dashboard shows): ``totals``, ``videos``, ``residents``, ``throughput``,
 ``quality`` (per video, stratum, proposer, resident, overall), ``agreement`` (per pair,
-video, overall) and the per-label ``corrections`` / ``agreements`` rows behind them.
+video, overall), ``effort`` (:mod:`~labeltool.review.effort`: overall and per resident,
+video, proposer, run and model, with the per-label rows), ``models`` (the Models view: each
+registered model's training, held-out score and the effort its proposals left) and the
+per-label ``corrections`` / ``agreements`` rows behind them.
 """
 
 from __future__ import annotations
@@ -16,6 +19,14 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from labeltool.record import LabelStatus
+from labeltool.review.effort import (
+    SCRATCH,
+    LabelFact as EffortLabel,
+    Origin,
+    RevisionFact as EffortRevision,
+    effort_report,
+    label_rows,
+)
 from labeltool.review.progress import (
     STATUS_COLUMNS,
     AssignmentFact,
@@ -49,6 +60,7 @@ from labeltool.store.models import (
     User,
     Video,
 )
+from labeltool.store.models_registry import list_models
 
 UNSAMPLED = "unsampled"
 CHUNK = 500
@@ -86,6 +98,36 @@ def _first_proposals(session: Session, rows: list[Label]) -> dict[int, dict[str,
             if label_id is not None:
                 out.setdefault(label_id, p.payload)
     return out
+
+
+def _effort_facts(session: Session, frame_vname: dict[int, str], frame_index: dict[int, int],
+                  name: Any) -> tuple[list[EffortLabel], list[EffortRevision]]:
+    """Every label a person changed, with its whole revision history (proposal payloads included)."""
+    human = list(session.execute(
+        select(Revision.label_id, Revision.version, Revision.user_id, Revision.action, Revision.created_at)
+        .where(Revision.user_id.is_not(None), Revision.action != "propose").order_by(Revision.id)))
+    ids = sorted({r.label_id for r in human})
+    revisions = [EffortRevision(r.label_id, r.version, name(r.user_id), r.action, r.created_at) for r in human]
+    labels = []
+    for chunk in _chunks(ids):
+        for label_id, version, created, after in session.execute(
+                select(Revision.label_id, Revision.version, Revision.created_at, Revision.after)
+                .where(Revision.label_id.in_(chunk), Revision.action == "propose").order_by(Revision.id)):
+            revisions.append(EffortRevision(label_id, version, None, "propose", created, after))
+        for row in session.scalars(select(Label).where(Label.id.in_(chunk)).order_by(Label.id)):
+            rec = record_from_row(row)
+            labels.append(EffortLabel(row.id, frame_vname[row.frame_id], row.frame_id, frame_index[row.frame_id],
+                                      row.lane, row.tool, row.status, rec.rle, rec.tip_xy))
+    # the other tool of each frame and lane decides whether the frame is done
+    pairs = {(lab.frame_id, lab.lane) for lab in labels}
+    seen = {lab.label_id for lab in labels}
+    for chunk in _chunks(sorted({f for f, _lane in pairs})):
+        for row in session.execute(select(Label.id, Label.frame_id, Label.lane, Label.tool, Label.status)
+                                   .where(Label.frame_id.in_(chunk)).order_by(Label.id)):
+            if row.id not in seen and (row.frame_id, row.lane) in pairs:
+                labels.append(EffortLabel(row.id, frame_vname[row.frame_id], row.frame_id, frame_index[row.frame_id],
+                                          row.lane, row.tool, row.status, {}, None))
+    return labels, revisions
 
 
 def load_facts(session: Session) -> dict[str, Any]:
@@ -160,7 +202,11 @@ def load_facts(session: Session) -> dict[str, Any]:
             user_a=name(other.author_id), user_b=name(r.author_id), rle_a=record[other.id].rle,
             rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
         ))
+    effort_labels, effort_revisions = _effort_facts(session, frame_vname, frame_index, name)
+    runs = {r.id: (r.proposer, dict(r.model_ids or {})) for r in session.scalars(select(Run).order_by(Run.id))}
     return {
+        "effort_labels": effort_labels, "effort_revisions": effort_revisions, "runs": runs,
+        "models": [m.to_dict() for m in list_models(session)],
         "videos": videos, "labels": labels, "selected": selected, "assigned_all": assigned_all,
         "assignments": assignments, "revisions": revisions, "strata": stratum_of,
         "corrections": corrections, "agreements": agreements,
@@ -176,6 +222,41 @@ def _totals(rows: Iterable[dict]) -> dict[str, Any]:
     out["videos"] = len(rows)
     out["done_pct"] = round(100.0 * done / out["labels"], 2) if out["labels"] else 0.0
     return out
+
+
+def origin_from_runs(runs: dict[int, tuple[str, dict[str, Any]]]) -> Any:
+    """``proposal payload -> Origin``: proposer and model from the proposal's run."""
+
+    def origin_of(proposal: dict[str, Any] | None) -> Origin:
+        if proposal is None:
+            return Origin(SCRATCH)
+        run_id = proposal.get("run_id")
+        proposer, model_ids = runs.get(run_id, (None, {}))
+        model = model_ids.get("model_id", (proposal.get("flags") or {}).get("model_id"))
+        return Origin(proposer or proposal.get("source") or "?", run_id, int(model) if model is not None else None)
+
+    return origin_of
+
+
+def model_rows(models: list[dict[str, Any]], by_model: list[dict]) -> list[dict]:
+    """The Models view: per registered model, what it was trained on, its held-out score and,
+    once people corrected its proposals, how much work they left (effort ``by_model``)."""
+    effort = {r["model"]: r for r in by_model}
+    rows = []
+    for m in models:
+        t, v, e = m.get("train_labels") or {}, m.get("validation") or {}, effort.get(m["id"], {})
+        seen, unseen = v.get("seen") or {}, v.get("unseen") or {}
+        rows.append({
+            "model": m["id"], "name": m["name"], "kind": m["kind"], "created_at": m["created_at"],
+            "train_frames": t.get("frames"), "train_videos": len(t.get("videos") or []),
+            "val_frames": seen.get("frames"), "val_iou": seen.get("iou_median"), "val_tip_px": seen.get("tip_px_median"),
+            "unseen_frames": unseen.get("frames"), "unseen_iou": unseen.get("iou_median"),
+            "unseen_tip_px": unseen.get("tip_px_median"),
+            "corrected": e.get("accepted", 0), "unmodified_pct": e.get("unmodified_pct"),
+            "median_correction_iou": e.get("median_correction_iou"), "edits_per_label": e.get("edits_per_label"),
+            "active_s_per_frame": e.get("active_s_per_frame"),
+        })
+    return rows
 
 
 def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> dict[str, Any]:
@@ -196,6 +277,7 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
     residents = resident_progress(facts["assignments"], work, facts["labels"], users=facts["residents"], rates=rates)
     corrections = corrections_to_rows(facts["corrections"])
     agreements = agreements_to_rows(facts["agreements"])
+    effort = effort_report(label_rows(facts["effort_labels"], facts["effort_revisions"], origin_from_runs(facts["runs"])))
     return {
         "generated_at": (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "totals": _totals(videos),
@@ -214,6 +296,8 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
             "by_pair": summarise(agreements, "pair"),
             "by_video": summarise(agreements, "video"),
         },
+        "effort": effort,
+        "models": model_rows(facts["models"], effort["by_model"]),
         "corrections": corrections,
         "agreements": agreements,
     }

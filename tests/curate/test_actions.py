@@ -196,3 +196,32 @@ def revisions_for_label(store, vid, index, tool):
         return revisions_for(s, row.label_id)
 
     return store.read(_q)
+
+
+
+def test_repeating_a_proposal_with_its_tip_outside_the_mask_writes_nothing(ui_store, users, videos):
+    """The editor echoes the stored layer back: that must not become a human edit (nor count in
+    the effort figures), even when finalising the proposal would flag its tip."""
+
+    from labeltool.record import LabelRecord
+    from labeltool.store.labels import apply_proposal
+    from labeltool.store.models import Run
+
+    rita, vid = users["rita"], videos[B]
+    mask = np.zeros((480, 640), bool)
+    mask[100:150, 100:200] = True
+    rec = LabelRecord.from_mask(mask, tool="left", tip_xy=(400.0, 400.0), source="test-fixture")
+
+    def _tx(s):
+        run = Run(proposer="tip-outside", code_version="test", status="finished")
+        s.add(run)
+        s.flush()
+        assert apply_proposal(s, rec, frame_id=get_frame(s, vid, 8).id, run_id=run.id) == "replaced"
+
+    ui_store.write(_tx)
+    view = actions.load_view(ui_store, rita, vid, 8)
+    assert "tip_outside_mask" not in view.labels["left"].flags
+    n = len(revisions_for_label(ui_store, vid, 8, "left"))
+    res = actions.save_mask(ui_store, rita, vid, 8, "left", view.versions["left"], mask.copy())
+    assert not res.changed and len(revisions_for_label(ui_store, vid, 8, "left")) == n
+    assert _stored(ui_store, vid, 8, "left").status is LabelStatus.PROPOSED

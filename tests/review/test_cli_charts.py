@@ -6,7 +6,7 @@ import json
 from click.testing import CliRunner
 
 from labeltool.cli import cli
-from labeltool.review import build_report
+from labeltool.review import TABLES, build_report
 from labeltool.review.charts import correction_figure, figure_to_png, progress_figure, throughput_figure
 
 
@@ -25,7 +25,7 @@ def test_progress_json_equals_the_report_and_csv_exports(review_store, tmp_path)
     with open(tmp_path / "csv" / "quality_by_proposer.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["proposer"], r["n"], r["mean_tip_px"]) for r in rows] == [("classical", "3", "1.5"), ("florence-sam2", "1", "5.0")]
-    assert len(list((tmp_path / "csv").glob("*.csv"))) == 11
+    assert len(list((tmp_path / "csv").glob("*.csv"))) == len(TABLES) == 19
 
 
 def test_progress_text_and_charts(review_store, tmp_path):

@@ -5,6 +5,7 @@ import pytest
 from starlette.requests import Request
 
 from labeltool.curate.login import login
+from labeltool.review import TABLES
 from labeltool.ui.auth import SESSION_COOKIE
 from labeltool.ui.dashboard import SHOWN, build_dashboard, dashboard_outputs, totals_markdown
 from tests.review.builders import PASSWORDS
@@ -36,7 +37,7 @@ def test_lead_sees_the_hand_computed_figures(review_store):
     downloads = out[4 + len(SHOWN):-1]
     with open(downloads[0]) as fh:  # videos.csv
         assert fh.read().splitlines()[1].startswith("Suturing_B001,4,8,5,1,1,1,1,1,37.5,N/B/easy")
-    assert len(out[-1]) == 11
+    assert len(out[-1]) == len(TABLES)
 
 
 @pytest.mark.parametrize("user", ["ana", "ben"])
