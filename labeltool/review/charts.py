@@ -5,7 +5,11 @@
   still to do), then the labels nobody has touched;
 - :func:`correction_figure`: histograms of correction size (``1 - IoU``) and tip
   displacement (pixels) between the first proposal and the human label;
-- :func:`throughput_figure`: frames changed per hour, one line per resident.
+- :func:`throughput_figure`: frames changed per hour, one line per resident;
+- :func:`effort_figure`: per proposer (``scratch`` included), edits per accepted label,
+  active seconds per finished frame and the share of proposals accepted unmodified;
+- :func:`models_figure`: per registered model in training order, its held-out median IoU
+  and the edits per accepted label its proposals left (the loop: is the last model cheaper?).
 """
 
 from __future__ import annotations
@@ -95,6 +99,54 @@ def throughput_figure(throughput_rows: Sequence[dict]):
     return fig
 
 
+def _bars(ax, names: list[str], values: list[float | None], colour: str, label: str) -> None:
+    ax.bar(range(len(names)), [v or 0.0 for v in values], color=colour)
+    for i, v in enumerate(values):
+        ax.text(i, v or 0.0, "-" if v is None else f"{v:g}", ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
+    ax.set_title(label, fontsize=9)
+    if not names:
+        ax.text(0.5, 0.5, "nothing finished yet", ha="center", transform=ax.transAxes)
+
+
+def effort_figure(effort: dict[str, Any]):
+    """Three panels per proposer: edits per accepted label, active s per finished frame, unmodified %."""
+    rows = effort.get("by_proposer") or []
+    names = [str(r["proposer"]) for r in rows]
+    fig = _figure((7.0, 2.8))
+    axes = fig.subplots(1, 3)
+    _bars(axes[0], names, [r["edits_per_label"] for r in rows], "#1565c0", "edits / accepted label")
+    _bars(axes[1], names, [r["active_s_per_frame"] for r in rows], "#ef6c00", "active s / finished frame")
+    _bars(axes[2], names, [r["unmodified_pct"] for r in rows], "#2e7d32", "% accepted unmodified")
+    axes[2].set_ylim(0, 110)
+    return fig
+
+
+def models_figure(model_rows: Sequence[dict]):
+    """Per model: held-out median IoU (seen and unseen videos) and edits per accepted label."""
+    rows = list(model_rows)
+    names = [str(r["name"]) for r in rows]
+    fig = _figure((7.0, 2.8))
+    ax1, ax2 = fig.subplots(1, 2)
+    width = 0.4
+    xs = range(len(rows))
+    ax1.bar([x - width / 2 for x in xs], [r["val_iou"] or 0.0 for r in rows], width, color="#1565c0",
+            label="held-out frames")
+    ax1.bar([x + width / 2 for x in xs], [r["unseen_iou"] or 0.0 for r in rows], width, color="#90caf9",
+            label="unseen videos")
+    ax1.set_xticks(list(xs), names, rotation=20, ha="right", fontsize=7)
+    ax1.set_ylim(0, 1.05)
+    ax1.set_title("validation median IoU", fontsize=9)
+    if rows:
+        ax1.legend(fontsize=7, loc="lower right")
+    else:
+        ax1.text(0.5, 0.5, "no models yet (labeltool train)", ha="center", transform=ax1.transAxes)
+    _bars(ax2, names, [r["edits_per_label"] for r in rows], "#6a1b9a", "edits / accepted label of its proposals")
+    for ax in (ax1, ax2):  # a few models keep slim bars
+        ax.set_xlim(-0.75, max(len(rows), 4) - 0.25)
+    return fig
+
+
 def figure_to_png(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -106,6 +158,8 @@ def report_figures(report: dict[str, Any]) -> dict[str, Any]:
         "progress": progress_figure(report["videos"]),
         "corrections": correction_figure(report["corrections"]),
         "throughput": throughput_figure(report["throughput"]),
+        "effort": effort_figure(report["effort"]),
+        "models": models_figure(report["models"]),
     }
 
 

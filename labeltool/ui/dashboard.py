@@ -1,4 +1,4 @@
-"""The lead's dashboard tab: progress, throughput, label quality and agreement, with CSVs.
+"""The lead's dashboard tab: progress, throughput, label quality, agreement, effort and models, with CSVs.
 
 ``build_dashboard(store)`` is called by the app inside ``with gr.Tab("Dashboard"):``. It adds
 the components and one callback, :func:`dashboard_outputs`, run when the tab is selected and
@@ -35,7 +35,13 @@ SHOWN: dict[str, tuple[str, list[str]]] = {
     "quality_by_resident": ("quality_by_resident", []),
     "agreement_by_pair": ("agreement_by_pair", []),
     "agreement_by_video": ("agreement_by_video", []),
+    "effort_by_proposer": ("effort_by_proposer", []),
+    "effort_by_resident": ("effort_by_resident", []),
+    "effort_by_video": ("effort_by_video", []),
+    "effort_by_model": ("effort_by_model", []),
+    "models": ("models", []),
 }
+CHARTS = ("progress", "throughput", "corrections", "effort", "models")  # images, in output order
 
 
 def totals_markdown(report: dict[str, Any]) -> str:
@@ -45,6 +51,14 @@ def totals_markdown(report: dict[str, Any]) -> str:
         f"{t['labels']} labels: {t['to_do']} to do ({t['corrected']} corrected, not yet accepted), "
         f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
     ]
+    e = (report.get("effort") or {}).get("overall")
+    if e:
+        e = e[0]
+        lines.append(
+            f"**Effort** ({e['accepted']} accepted labels, {e['frames_done']} finished frames): "
+            f"{e['edits_per_label']} edits per accepted label, {e['active_s_per_frame']} active s per finished frame, "
+            f"{e['unmodified_pct'] if e['unmodified_pct'] is not None else '-'}% of proposals accepted unmodified"
+        )
     q = report["quality"]["overall"]
     if q:
         q = q[0]
@@ -96,10 +110,7 @@ def dashboard_outputs(store: Store, request: Any) -> tuple:
     figures = {name: _png_to_rgb(figure_to_png(fig)) for name, fig in report_figures(report).items()}
     tables = [_frame(report_table(report, table), cols) for table, cols in SHOWN.values()]
     downloads = [paths[name] for name in SHOWN]
-    return (
-        totals_markdown(report), figures["progress"], figures["throughput"], figures["corrections"],
-        *tables, *downloads, list(paths.values()),
-    )
+    return (totals_markdown(report), *(figures[c] for c in CHARTS), *tables, *downloads, list(paths.values()))
 
 
 def build_dashboard(store: Store, *, tab: Any = None) -> None:
@@ -135,9 +146,20 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
         with gr.Tab("Agreement"):
             table("agreement_by_pair", "Inter-annotator agreement by pair")
             table("agreement_by_video", "Inter-annotator agreement by video")
+        with gr.Tab("Effort"):
+            effort_img = gr.Image(label="Effort per proposer (scratch: drawn without a proposal)", interactive=False,
+                                  elem_id="dashboard-effort-chart")
+            table("effort_by_proposer", "Effort by proposer")
+            table("effort_by_resident", "Effort by resident")
+            table("effort_by_video", "Effort by video")
+        with gr.Tab("Models"):
+            models_img = gr.Image(label="Models: held-out score and the work their proposals left", interactive=False,
+                                  elem_id="dashboard-models-chart")
+            table("models", "Registered models (labeltool train)")
+            table("effort_by_model", "Effort by model")
     with gr.Accordion("All tables as CSV", open=False):
         all_csv = gr.File(label="All tables (CSV)", file_count="multiple", interactive=False, elem_id="dashboard-all-csv")
-    outputs = [totals, progress_img, throughput_img, corrections_img,
+    outputs = [totals, progress_img, throughput_img, corrections_img, effort_img, models_img,
                *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
 
     def refresh_dashboard(request: gr.Request):  # the annotation makes Gradio pass the request

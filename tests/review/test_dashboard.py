@@ -7,7 +7,7 @@ from starlette.requests import Request
 from labeltool.curate.login import login
 from labeltool.review import TABLES
 from labeltool.ui.auth import SESSION_COOKIE
-from labeltool.ui.dashboard import SHOWN, build_dashboard, dashboard_outputs, totals_markdown
+from labeltool.ui.dashboard import CHARTS, SHOWN, build_dashboard, dashboard_outputs, totals_markdown
 from tests.review.builders import PASSWORDS
 
 
@@ -20,13 +20,13 @@ def request_for(store, user):
 
 def test_lead_sees_the_hand_computed_figures(review_store):
     out = dashboard_outputs(review_store, request_for(review_store, "lea"))
-    totals, progress_png, throughput_png, corrections_png = out[:4]
+    totals, progress_png, throughput_png, corrections_png, effort_png, models_png = out[:1 + len(CHARTS)]
     assert totals.startswith("**25.0% done** — 2 videos, 1 / 8 frames done, 16 labels: 12 to do "
                              "(1 corrected, not yet accepted), 2 accepted, 1 rejected, 1 absent")
     assert "mean IoU 0.5786, median IoU 0.6571, mean tip displacement 2.667 px, unchanged 25.0%" in totals
     assert "(lane 0 vs lane 1, 2 labels): mean IoU 0.875, mean tip distance 0.5 px" in totals
     assert progress_png.ndim == 3 and progress_png.shape[2] == 3 and progress_png.shape[1] == 700
-    tables = dict(zip(SHOWN, out[4:4 + len(SHOWN)]))
+    tables = dict(zip(SHOWN, out[1 + len(CHARTS):1 + len(CHARTS) + len(SHOWN)]))
     videos = tables["videos"].set_index("video")
     assert videos.loc["Suturing_B001", "to_do"] == 5 and videos.loc["Suturing_D001", "done_pct"] == 12.5
     assert videos.loc["Suturing_B001", "frames_done"] == 1
@@ -34,7 +34,7 @@ def test_lead_sees_the_hand_computed_figures(review_store):
     assert residents.loc["ana", "frames_per_hour"] == 1.5 and residents.loc["ben", "to_do"] == 14
     assert tables["quality_by_proposer"].set_index("proposer").loc["florence-sam2", "mean_tip_px"] == 5.0
     assert tables["agreement_by_pair"].iloc[0]["mean_iou"] == 0.875
-    downloads = out[4 + len(SHOWN):-1]
+    downloads = out[1 + len(CHARTS) + len(SHOWN):-1]
     with open(downloads[0]) as fh:  # videos.csv
         assert fh.read().splitlines()[1].startswith("Suturing_B001,4,8,5,1,1,1,1,1,37.5,N/B/easy")
     assert len(out[-1]) == len(TABLES)
@@ -58,7 +58,7 @@ def test_builds_inside_a_tab_and_refreshes_on_select(review_store):
             build_dashboard(review_store)
     (fn,) = [f for f in demo.fns.values() if f.api_name == "dashboard_refresh"]
     assert {t[1] for t in fn.targets} == {"click", "select"}
-    assert len(fn.outputs) == 4 + 2 * len(SHOWN) + 1
+    assert len(fn.outputs) == 1 + len(CHARTS) + 2 * len(SHOWN) + 1
 
 
 def test_totals_without_human_labels():

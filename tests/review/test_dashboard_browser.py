@@ -46,8 +46,27 @@ def browser():
         b.close()
 
 
+@pytest.fixture(scope="module")
+def effort_server(effort_db: Path, tmp_path_factory: pytest.TempPathFactory):
+    from labeltool.ui.server import ServerThread
+
+    store = Store.open(f"sqlite:///{copy_db(effort_db, tmp_path_factory.mktemp('live') / 'effort.db')}")
+    with ServerThread(store) as srv:
+        yield srv
+    store.close()
+
+
 @pytest.fixture
 def page_for(server, browser):
+    yield from _pages(server, browser)
+
+
+@pytest.fixture
+def effort_page_for(effort_server, browser):
+    yield from _pages(effort_server, browser)
+
+
+def _pages(server, browser):
     contexts = []
 
     def _open(user: str):
@@ -133,6 +152,39 @@ def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
     page.wait_for_selector("#dashboard-throughput [role=gridcell]")
     assert ["ana", "2025-03-04 10:00", "2", "3"] in cells(page, "dashboard-throughput")
     shot(page, "dashboard_lead_throughput")
+
+
+def test_lead_sees_effort_and_models_views(effort_page_for):
+    """The scripted store of effort_builders.py: its hand-computed effort and model figures, and the charts."""
+    page = effort_page_for("lea")
+    page.get_by_role("tab", name="Dashboard").click()
+    page.wait_for_function(
+        "() => /Effort/.test(document.querySelector('#dashboard-totals')?.innerText || '')", timeout=60_000)
+    assert ("Effort (10 accepted labels, 5 finished frames): 0.6 edits per accepted label, 74.0 active s per "
+            "finished frame, 62.5% of proposals accepted unmodified") in page.inner_text("#dashboard-totals")
+    page.get_by_role("tab", name="Effort").click()
+    page.wait_for_selector("#dashboard-effort_by_proposer [role=gridcell]")
+    # proposer, labels, accepted, actions, edits, edits_per_label, frames_done, active_s, active_s_per_frame,
+    # proposals, unmodified, unmodified_pct, median_correction_iou
+    rows = cells(page, "dashboard-effort_by_proposer")
+    assert row_for(rows, "classical")[1:13] == ["6", "6", "8", "3", "0.5", "3", "130", "43.33", "6", "4", "66.67", "1"]
+    assert row_for(rows, "learned")[5:13] == ["0.5", "1", "120", "60", "2", "1", "50", "0.8571"]
+    assert row_for(rows, "scratch")[5:9] == ["1", "1", "180", "180"]
+    assert row_for(cells(page, "dashboard-effort_by_resident"), "ben")[5:9] == ["0.75", "2", "300", "120"]
+    page.wait_for_function(
+        "() => (document.querySelector('#dashboard-effort-chart img')?.naturalWidth || 0) > 0", timeout=60_000)
+    assert page.eval_on_selector("#dashboard-effort-chart img", "img => img.naturalWidth") == 700
+    shot(page, "dashboard_lead_effort")
+    page.get_by_role("tab", name="Models").click()
+    page.wait_for_selector("#dashboard-models [role=gridcell]")
+    # model, name, kind, created_at, train_frames, train_videos, val_frames, val_iou, val_tip_px, unseen_frames,
+    # unseen_iou, unseen_tip_px, corrected, unmodified_pct, median_correction_iou, edits_per_label
+    model = row_for(cells(page, "dashboard-models"), "1")
+    assert model[1:3] == ["learned-1", "learned"] and model[4:9] == ["6", "1", "4", "0.91", "2.5"]
+    assert model[12:16] == ["2", "50", "0.8571", "0.5"]
+    page.wait_for_function(
+        "() => (document.querySelector('#dashboard-models-chart img')?.naturalWidth || 0) > 0", timeout=60_000)
+    shot(page, "dashboard_lead_models")
 
 
 def test_resident_cannot_open_the_dashboard(page_for, server):
