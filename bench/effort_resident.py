@@ -71,9 +71,7 @@ class Resident:
         return self._rgb[frame_id]
 
     def _shows(self, frame_id: int, tool: str):
-        from labeltool.ui.render import TOOL_COLORS
-
-        from labeltool.ui.render import overlay_rgb
+        from labeltool.ui.render import TOOL_COLORS, overlay_rgb
 
         mask = self.stored(frame_id, tool)[0]
         other = "right" if tool == "left" else "left"
