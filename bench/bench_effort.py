@@ -319,7 +319,76 @@ def run() -> list[Row]:
     return rows
 
 
+
+
+# -- the same policy, simulated (no browser) -----------------------------------------------------
+def simulate_condition(condition: str, db: Path, data: Path) -> list[FrameEffort]:
+    """The policy on every bench frame of one condition's store, actions applied by the brush model."""
+    from bench.effort_resident import truth_of
+    from bench.effort_sim import simulate_tool
+    from labeltool.refine.propagate import flow_propagate
+    from labeltool.store import Store
+    from labeltool.store.labels import get_label
+    from labeltool.store.videos import frame_rgb, list_videos
+    from labeltool.synth import load_ground_truth
+
+    store = Store.open(f"sqlite:///{db}")
+    try:
+        videos = store.read(lambda s: [(v.name, v.width, v.height, [(f.index, f.id, f.source_index) for f in v.frames])
+                                       for v in list_videos(s)])
+        out = []
+        for name, w, h, rows in videos:
+            gt = load_ground_truth(data, name)
+            run = rows[FIRST:FIRST + RUN]
+            carried: dict[tuple[int, str], tuple[np.ndarray, object]] = {}
+            for j, (index, frame_id, src) in enumerate(run):
+                effort = FrameEffort(name, index)
+                for k, tool in enumerate(TOOLS):
+                    rec = store.read(lambda s, f=frame_id, t=tool: get_label(s, f, t, 0))
+                    mask, tip = (rec.mask, rec.tip_xy) if rec is not None else (np.zeros((h, w), bool), None)
+                    mask, tip = carried.get((index, tool), (mask, tip))
+                    truth, truth_tip = truth_of(gt, src, k)
+                    n, unmodified, judged, final, final_tip = simulate_tool(mask, tip, truth, truth_tip)
+                    effort.actions += n
+                    effort.unmodified += unmodified
+                    effort.tools += 1
+                    effort.ious.append(judged.iou)
+                    if judged.tip_px is not None:
+                        effort.tips.append(judged.tip_px)
+                    effort.good &= judged.good
+                    if condition == "propagation" and j == 0 and len(run) > 1 and truth.any():
+                        rgbs = [store.read(lambda s, f=f: frame_rgb(s, f)) for _i, f, _s in run]
+                        for (i2, _f, _s), step in zip(run[1:], flow_propagate(rgbs, final, final_tip)):
+                            carried[(i2, tool)] = (step.mask, step.tip_xy)
+                        effort.actions += 1  # the Propagate button
+                out.append(effort)
+        return out
+    finally:
+        store.close()
+
+
+def simulate() -> list[dict]:
+    tmp = Path(tempfile.mkdtemp(prefix="bench-effort-sim-"))
+    try:
+        base, data = build_base(tmp)
+        out = []
+        for condition in CONDITIONS:
+            t0 = time.perf_counter()
+            db = prepare(condition, base, data, tmp)
+            frames = simulate_condition(condition, db, data)
+            out.append({**summarise(condition, frames, 0.0), "page_s_per_frame": None,
+                        "seconds": time.perf_counter() - t0})
+            print(f"  {out[-1]}", file=sys.stderr, flush=True)
+        return out
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 if __name__ == "__main__":
     from bench.common import format_table
 
-    print(format_table(run()))
+    if "--sim" in sys.argv:
+        for r in simulate():
+            print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()})
+    else:
+        print(format_table(run()))

@@ -21,7 +21,6 @@ save that layer.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from typing import Any
@@ -119,17 +118,9 @@ class ResidentPage:
 
     def answer(self, elem_id: str, act: Callable[[], Any], *, n_inputs: int | None = None) -> dict:
         """Do ``act`` and wait for the server's answer to the event of component ``elem_id``."""
-        trigger = self.trigger(elem_id)
+        from tests.ui.browser import answer_to  # the browser tests' own predicate
 
-        def match(response: Any) -> bool:
-            if "/gradio_api/run/predict" not in response.url or response.request.method != "POST":
-                return False
-            try:
-                body = json.loads(response.request.post_data or "{}")
-            except ValueError:
-                return False
-            return body.get("trigger_id") == trigger and (n_inputs is None or len(body.get("data") or []) == n_inputs)
-
+        match = answer_to(self.trigger(elem_id), n_inputs=n_inputs)
         with self.page.expect_response(match, timeout=ANSWER_TIMEOUT_MS) as info:
             act()
         return info.value.json()

@@ -24,14 +24,18 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "review"
 
 
-@pytest.fixture(scope="module")
-def server(review_db: Path, tmp_path_factory: pytest.TempPathFactory):
+def _serve(db: Path, tmp_path_factory: pytest.TempPathFactory):
     from labeltool.ui.server import ServerThread
 
-    store = Store.open(f"sqlite:///{copy_db(review_db, tmp_path_factory.mktemp('live') / 'live.db')}")
+    store = Store.open(f"sqlite:///{copy_db(db, tmp_path_factory.mktemp('live') / 'live.db')}")
     with ServerThread(store) as srv:
         yield srv
     store.close()
+
+
+@pytest.fixture(scope="module")
+def server(review_db: Path, tmp_path_factory: pytest.TempPathFactory):
+    yield from _serve(review_db, tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
@@ -48,12 +52,7 @@ def browser():
 
 @pytest.fixture(scope="module")
 def effort_server(effort_db: Path, tmp_path_factory: pytest.TempPathFactory):
-    from labeltool.ui.server import ServerThread
-
-    store = Store.open(f"sqlite:///{copy_db(effort_db, tmp_path_factory.mktemp('live') / 'effort.db')}")
-    with ServerThread(store) as srv:
-        yield srv
-    store.close()
+    yield from _serve(effort_db, tmp_path_factory)
 
 
 @pytest.fixture
