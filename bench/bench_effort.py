@@ -8,8 +8,8 @@ the Review image, brush and eraser strokes on the editor's canvas, the Propagate
 deciding each step by the one deterministic policy of :mod:`bench.effort_policy` from the
 label the store holds and the ground-truth sidecar (read to decide, never written).
 
-Conditions (the same frames: :data:`RUN` consecutive stored frames in each of
-:data:`N_VIDEOS` videos):
+Conditions (the same frames: :data:`RUN` consecutive stored frames from frame :data:`FIRST`
+in each of :data:`N_VIDEOS` videos):
 
 - ``scratch``: no proposals; the resident draws every tool.
 - ``classical``: the weight-free ``classical`` proposer's labels.
@@ -25,8 +25,15 @@ frame (the session's wall time / frames, UI latency and the policy's own thinkin
 included), the share of tools accepted with no edit, and the final IoU and tip error of
 what the store holds. The bench fails if a saved frame is below the policy's thresholds
 (IoU >= 0.95, tip within 3 px): effort only counts for a good label. Bar chart:
-``artifacts/bench/effort.png``. Environment: ``BENCH_EFFORT_SEED``, ``BENCH_EFFORT_VIDEOS``,
-``BENCH_EFFORT_RUN`` (frames per video), ``BENCH_EFFORT_CONDITIONS`` (comma list).
+``artifacts/bench/effort.png``.
+
+Through the page a stroke costs 15-60 s on a loaded 2-core machine, so the default browser
+run is small (``classical``, one frame: about 15 minutes here); the same policy simulated
+with the brush model (:mod:`bench.effort_sim`) then covers every condition on
+:data:`SIM_RUN` frames of :data:`SIM_VIDEOS` videos (the learned condition trains a model:
+minutes). Environment: ``BENCH_EFFORT_SEED``, ``BENCH_EFFORT_VIDEOS``, ``BENCH_EFFORT_RUN``,
+``BENCH_EFFORT_CONDITIONS`` (through the page; empty: none), ``BENCH_EFFORT_SIM_VIDEOS``,
+``BENCH_EFFORT_SIM_RUN``, ``BENCH_EFFORT_SIM_CONDITIONS``, ``BENCH_EFFORT_VERBOSE=1``.
 """
 
 from __future__ import annotations
@@ -47,13 +54,17 @@ import numpy as np
 from bench.common import Row, median, percentile
 
 SEED = int(os.environ.get("BENCH_EFFORT_SEED", "9127"))  # blind: development used seed 31
-N_VIDEOS = int(os.environ.get("BENCH_EFFORT_VIDEOS", "1"))
-RUN = int(os.environ.get("BENCH_EFFORT_RUN", "3"))
+N_VIDEOS = int(os.environ.get("BENCH_EFFORT_VIDEOS", "1"))       # through the page
+RUN = int(os.environ.get("BENCH_EFFORT_RUN", "1"))
+SIM_VIDEOS = int(os.environ.get("BENCH_EFFORT_SIM_VIDEOS", "2"))  # the same policy, simulated
+SIM_RUN = int(os.environ.get("BENCH_EFFORT_SIM_RUN", "6"))
 FIRST = 12  # the run starts at this stored frame (the first frames of a synthetic video are easy)
 K_LEARNED = 10
 DURATION_S = 4.0
-CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_CONDITIONS", "scratch,classical,propagation,learned")
-                   .split(",") if c)
+ALL_CONDITIONS = ("scratch", "classical", "propagation", "learned")
+CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_CONDITIONS", "classical").split(",") if c)
+SIM_CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_SIM_CONDITIONS", ",".join(ALL_CONDITIONS)).split(",")
+                       if c)
 RESIDENT, PASSWORD = "resi", "resident-password-1"
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts" / "bench"
 TOOLS = ("left", "right")
@@ -74,7 +85,7 @@ class FrameEffort:
 
 
 # -- the store --------------------------------------------------------------------------------
-def build_base(tmp: Path) -> tuple[Path, Path]:
+def build_base(tmp: Path, n_videos: int) -> tuple[Path, Path]:
     """Synthetic data, ingested, with the resident assigned every video; returns (db, data dir)."""
     from labeltool.ingest import ingest_path
     from labeltool.store import Store
@@ -84,7 +95,7 @@ def build_base(tmp: Path) -> tuple[Path, Path]:
     from labeltool.synth import generate_dataset
 
     data = tmp / "data"
-    generate_dataset(data, n_videos=N_VIDEOS, seed=SEED, duration_s=DURATION_S, scene="jigsaws", workers=1)
+    generate_dataset(data, n_videos=n_videos, seed=SEED, duration_s=DURATION_S, scene="jigsaws", workers=1)
     db = tmp / "base.db"
     store = Store.open(f"sqlite:///{db}")
     try:
@@ -130,7 +141,7 @@ def _curate_truth(store, data: Path, skip: set[int]) -> None:
     store.write(write)
 
 
-def prepare(condition: str, base: Path, data: Path, tmp: Path) -> Path:
+def prepare(condition: str, base: Path, data: Path, tmp: Path, run_len: int) -> Path:
     """A copy of the base store with the condition's proposals; returns its path."""
     from labeltool.store import Store
 
@@ -143,11 +154,11 @@ def prepare(condition: str, base: Path, data: Path, tmp: Path) -> Path:
         elif condition == "learned":
             from labeltool.learn import TrainOptions, train_model
 
-            _curate_truth(store, data, set(range(FIRST, FIRST + RUN)))
+            _curate_truth(store, data, set(range(FIRST, FIRST + run_len)))
             info = train_model(store, TrainOptions(kind="learned", name="bench-learned")).model
             _propose(store, "learned", model=str(info.id))
         elif condition != "scratch":
-            raise ValueError(f"unknown condition {condition!r}; choose from {', '.join(CONDITIONS)}")
+            raise ValueError(f"unknown condition {condition!r}; choose from {', '.join(ALL_CONDITIONS)}")
     finally:
         store.close()
     return db
@@ -261,7 +272,7 @@ def chart(rows: list[dict], path: Path) -> Path:
     axes = fig.subplots(1, 3)
     names = [r["condition"] for r in rows]
     for ax, key, title, colour in ((axes[0], "actions_median", "actions / accepted frame (median)", "#1565c0"),
-                                   (axes[1], "page_s_per_frame", "page seconds / accepted frame", "#ef6c00"),
+                                   (axes[1], "page_s_per_frame", "page s / accepted frame (page runs)", "#ef6c00"),
                                    (axes[2], "unmodified_pct", "% tools accepted with no edit", "#2e7d32")):
         values = [r[key] for r in rows]
         ax.bar(range(len(rows)), values, color=colour)
@@ -281,14 +292,14 @@ def measure() -> list[dict]:
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-effort-"))
     try:
-        base, data = build_base(tmp)
+        base, data = build_base(tmp, N_VIDEOS)
         out = []
         with sync_playwright() as pw:
             browser = launch(pw)
             try:
                 for condition in CONDITIONS:
                     t0 = time.perf_counter()
-                    db = prepare(condition, base, data, tmp)
+                    db = prepare(condition, base, data, tmp, RUN)
                     print(f"{condition}: store ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
                     frames, session_s = work_condition(condition, db, data, browser, tmp)
                     out.append(summarise(condition, frames, session_s))
@@ -300,29 +311,35 @@ def measure() -> list[dict]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def run() -> list[Row]:
-    results = measure()
-    path = chart(results, ARTIFACTS / "effort.png")
+def _rows(results: list[dict], how: str) -> list[Row]:
     scratch = next((r for r in results if r["condition"] == "scratch"), None)
     rows = []
     for r in results:
         base = scratch["actions_median"] if scratch and r is not scratch else None
-        note = (f"p90 {r['actions_p90']:.3g}; {r['page_s_per_frame']:.3g} page s/frame; "
-                f"{r['unmodified_pct']:.3g}% no edit; IoU median {r['iou_median']:.3f} (min {r['iou_min']:.3f}); "
-                f"tip median {r['tip_px_median'] if r['tip_px_median'] is None else round(r['tip_px_median'], 2)} px")
-        rows.append(Row("effort", f"{r['condition']} actions/accepted frame (median)", r["actions_median"],
+        page = "" if r["page_s_per_frame"] is None else f"{r['page_s_per_frame']:.3g} page s/frame; "
+        tip = "-" if r["tip_px_median"] is None else f"{r['tip_px_median']:.2f}"
+        note = (f"{how}, {r['frames']} frames; p90 {r['actions_p90']:.3g}; {page}{r['unmodified_pct']:.3g}% no edit; "
+                f"IoU median {r['iou_median']:.3f} (min {r['iou_min']:.3f}); tip median {tip} px")
+        rows.append(Row("effort", f"{r['condition']} actions/accepted frame ({how})", r["actions_median"],
                         "actions", base, "scratch" if base is not None else "", note))
-    print(f"chart: {path}", file=sys.stderr)
-    bad = {r["condition"]: r["bad_frames"] for r in results if r["bad_frames"]}
-    if bad:
-        raise AssertionError(f"saved frames below the policy's thresholds (IoU >= 0.95, tip <= 3 px): {bad}")
     return rows
 
 
+def run() -> list[Row]:
+    """Through the page (CONDITIONS, RUN frames of N_VIDEOS), then simulated (SIM_*)."""
+    page = measure() if CONDITIONS else []
+    sim = simulate() if SIM_CONDITIONS else []
+    named = [{**r, "condition": f"{r['condition']} (page)"} for r in page] + sim
+    path = chart([{**r, "page_s_per_frame": r["page_s_per_frame"] or 0.0} for r in named], ARTIFACTS / "effort.png")
+    print(f"chart: {path}", file=sys.stderr)
+    bad = {r["condition"]: r["bad_frames"] for r in named if r["bad_frames"]}
+    if bad:
+        raise AssertionError(f"saved frames below the policy's thresholds (IoU >= 0.95, tip <= 3 px): {bad}")
+    return _rows(page, "page") + _rows(sim, "sim")
 
 
 # -- the same policy, simulated (no browser) -----------------------------------------------------
-def simulate_condition(condition: str, db: Path, data: Path) -> list[FrameEffort]:
+def simulate_condition(condition: str, db: Path, data: Path, run_len: int) -> list[FrameEffort]:
     """The policy on every bench frame of one condition's store, actions applied by the brush model."""
     from bench.effort_resident import truth_of
     from bench.effort_sim import simulate_tool
@@ -339,7 +356,7 @@ def simulate_condition(condition: str, db: Path, data: Path) -> list[FrameEffort
         out = []
         for name, w, h, rows in videos:
             gt = load_ground_truth(data, name)
-            run = rows[FIRST:FIRST + RUN]
+            run = rows[FIRST:FIRST + run_len]
             carried: dict[tuple[int, str], tuple[np.ndarray, object]] = {}
             for j, (index, frame_id, src) in enumerate(run):
                 effort = FrameEffort(name, index)
@@ -370,12 +387,12 @@ def simulate_condition(condition: str, db: Path, data: Path) -> list[FrameEffort
 def simulate() -> list[dict]:
     tmp = Path(tempfile.mkdtemp(prefix="bench-effort-sim-"))
     try:
-        base, data = build_base(tmp)
+        base, data = build_base(tmp, SIM_VIDEOS)
         out = []
-        for condition in CONDITIONS:
+        for condition in SIM_CONDITIONS:
             t0 = time.perf_counter()
-            db = prepare(condition, base, data, tmp)
-            frames = simulate_condition(condition, db, data)
+            db = prepare(condition, base, data, tmp, SIM_RUN)
+            frames = simulate_condition(condition, db, data, SIM_RUN)
             out.append({**summarise(condition, frames, 0.0), "page_s_per_frame": None,
                         "seconds": time.perf_counter() - t0})
             print(f"  {out[-1]}", file=sys.stderr, flush=True)
