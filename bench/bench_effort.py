@@ -45,13 +45,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bench.common import Row, median, percentile
+from bench.effort_sim import FrameEffort, simulate_condition
 
 SEED = int(os.environ.get("BENCH_EFFORT_SEED", "9127"))  # blind: development used seed 31
 N_VIDEOS = int(os.environ.get("BENCH_EFFORT_VIDEOS", "1"))       # through the page
@@ -68,20 +68,6 @@ SIM_CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_SIM_CONDITIONS", 
 RESIDENT, PASSWORD = "resi", "resident-password-1"
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts" / "bench"
 TOOLS = ("left", "right")
-
-
-@dataclass
-class FrameEffort:
-    video: str
-    index: int
-    actions: int = 0
-    unmodified: int = 0   # tools accepted with no edit
-    tools: int = 0
-    seconds: float = 0.0
-    ious: list[float] = field(default_factory=list)
-    tips: list[float] = field(default_factory=list)
-    good: bool = True
-    capped: list[str] = field(default_factory=list)  # tools the policy gave up on (MAX_ACTIONS)
 
 
 # -- the store --------------------------------------------------------------------------------
@@ -339,51 +325,6 @@ def run() -> list[Row]:
 
 
 # -- the same policy, simulated (no browser) -----------------------------------------------------
-def simulate_condition(condition: str, db: Path, data: Path, run_len: int) -> list[FrameEffort]:
-    """The policy on every bench frame of one condition's store, actions applied by the brush model."""
-    from bench.effort_resident import truth_of
-    from bench.effort_sim import simulate_tool
-    from labeltool.refine.propagate import flow_propagate
-    from labeltool.store import Store
-    from labeltool.store.labels import get_label
-    from labeltool.store.videos import frame_rgb, list_videos
-    from labeltool.synth import load_ground_truth
-
-    store = Store.open(f"sqlite:///{db}")
-    try:
-        videos = store.read(lambda s: [(v.name, v.width, v.height, [(f.index, f.id, f.source_index) for f in v.frames])
-                                       for v in list_videos(s)])
-        out = []
-        for name, w, h, rows in videos:
-            gt = load_ground_truth(data, name)
-            run = rows[FIRST:FIRST + run_len]
-            carried: dict[tuple[int, str], tuple[np.ndarray, object]] = {}
-            for j, (index, frame_id, src) in enumerate(run):
-                effort = FrameEffort(name, index)
-                for k, tool in enumerate(TOOLS):
-                    rec = store.read(lambda s, f=frame_id, t=tool: get_label(s, f, t, 0))
-                    mask, tip = (rec.mask, rec.tip_xy) if rec is not None else (np.zeros((h, w), bool), None)
-                    mask, tip = carried.get((index, tool), (mask, tip))
-                    truth, truth_tip = truth_of(gt, src, k)
-                    n, unmodified, judged, final, final_tip = simulate_tool(mask, tip, truth, truth_tip)
-                    effort.actions += n
-                    effort.unmodified += unmodified
-                    effort.tools += 1
-                    effort.ious.append(judged.iou)
-                    if judged.tip_px is not None:
-                        effort.tips.append(judged.tip_px)
-                    effort.good &= judged.good
-                    if condition == "propagation" and j == 0 and len(run) > 1 and truth.any():
-                        rgbs = [store.read(lambda s, f=f: frame_rgb(s, f)) for _i, f, _s in run]
-                        for (i2, _f, _s), step in zip(run[1:], flow_propagate(rgbs, final, final_tip)):
-                            carried[(i2, tool)] = (step.mask, step.tip_xy)
-                        effort.actions += 1  # the Propagate button
-                out.append(effort)
-        return out
-    finally:
-        store.close()
-
-
 def simulate() -> list[dict]:
     tmp = Path(tempfile.mkdtemp(prefix="bench-effort-sim-"))
     try:

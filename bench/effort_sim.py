@@ -12,6 +12,9 @@ agree when the editor paints what the model predicts).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
+
 import numpy as np
 
 from bench.effort_policy import (
@@ -24,6 +27,20 @@ from bench.effort_policy import (
     next_action,
     stroke_pixels,
 )
+
+
+@dataclass
+class FrameEffort:
+    video: str
+    index: int
+    actions: int = 0
+    unmodified: int = 0   # tools accepted with no edit
+    tools: int = 0
+    seconds: float = 0.0
+    ious: list[float] = field(default_factory=list)
+    tips: list[float] = field(default_factory=list)
+    good: bool = True
+    capped: list[str] = field(default_factory=list)  # tools the policy gave up on (MAX_ACTIONS)
 
 
 def simulate_tool(mask: np.ndarray, tip_xy, truth: np.ndarray, truth_tip) -> tuple[int, bool, object, np.ndarray, object]:
@@ -43,3 +60,49 @@ def simulate_tool(mask: np.ndarray, tip_xy, truth: np.ndarray, truth_tip) -> tup
             box, painted = stroke_pixels(mask.shape, action.points_xy, action.size)
             mask[box] = mask[box] & ~painted if action.eraser else mask[box] | painted
     return MAX_ACTIONS, False, judge(mask, tip, truth, truth_tip), mask, tip
+
+
+def simulate_condition(condition: str, db: Path, data: Path, run_len: int) -> list[FrameEffort]:
+    """The policy on every bench frame of one condition's store, actions applied by the brush model."""
+    from bench.bench_effort import FIRST, TOOLS
+    from bench.effort_resident import truth_of
+    from bench.effort_sim import simulate_tool
+    from labeltool.refine.propagate import flow_propagate
+    from labeltool.store import Store
+    from labeltool.store.labels import get_label
+    from labeltool.store.videos import frame_rgb, list_videos
+    from labeltool.synth import load_ground_truth
+
+    store = Store.open(f"sqlite:///{db}")
+    try:
+        videos = store.read(lambda s: [(v.name, v.width, v.height, [(f.index, f.id, f.source_index) for f in v.frames])
+                                       for v in list_videos(s)])
+        out = []
+        for name, w, h, rows in videos:
+            gt = load_ground_truth(data, name)
+            run = rows[FIRST:FIRST + run_len]
+            carried: dict[tuple[int, str], tuple[np.ndarray, object]] = {}
+            for j, (index, frame_id, src) in enumerate(run):
+                effort = FrameEffort(name, index)
+                for k, tool in enumerate(TOOLS):
+                    rec = store.read(lambda s, f=frame_id, t=tool: get_label(s, f, t, 0))
+                    mask, tip = (rec.mask, rec.tip_xy) if rec is not None else (np.zeros((h, w), bool), None)
+                    mask, tip = carried.get((index, tool), (mask, tip))
+                    truth, truth_tip = truth_of(gt, src, k)
+                    n, unmodified, judged, final, final_tip = simulate_tool(mask, tip, truth, truth_tip)
+                    effort.actions += n
+                    effort.unmodified += unmodified
+                    effort.tools += 1
+                    effort.ious.append(judged.iou)
+                    if judged.tip_px is not None:
+                        effort.tips.append(judged.tip_px)
+                    effort.good &= judged.good
+                    if condition == "propagation" and j == 0 and len(run) > 1 and truth.any():
+                        rgbs = [store.read(lambda s, f=f: frame_rgb(s, f)) for _i, f, _s in run]
+                        for (i2, _f, _s), step in zip(run[1:], flow_propagate(rgbs, final, final_tip)):
+                            carried[(i2, tool)] = (step.mask, step.tip_xy)
+                        effort.actions += 1  # the Propagate button
+                out.append(effort)
+        return out
+    finally:
+        store.close()
