@@ -98,11 +98,11 @@ def build_base(tmp: Path, n_videos: int) -> tuple[Path, Path]:
     return db, data
 
 
-def _propose(store, name: str, **options) -> None:
+def _propose(target, name: str, **options) -> None:
     from labeltool.propose.registry import build_proposer
     from labeltool.propose.runner import run_proposer
 
-    run_proposer(store, build_proposer(name, **options), new_run=True)
+    run_proposer(target, build_proposer(name, **options), new_run=True)
 
 
 def _curate_truth(store, data: Path, skip: set[int]) -> None:
@@ -142,7 +142,7 @@ def prepare(condition: str, base: Path, data: Path, tmp: Path, run_len: int) -> 
 
             _curate_truth(store, data, set(range(FIRST, FIRST + run_len)))
             info = train_model(store, TrainOptions(kind="learned", name="bench-learned")).model
-            _propose(store, "learned", model=str(info.id))
+            _propose(store, "learned", model=info.id, store=store)
         elif condition != "scratch":
             raise ValueError(f"unknown condition {condition!r}; choose from {', '.join(ALL_CONDITIONS)}")
     finally:
