@@ -9,7 +9,7 @@ The undo and redo stacks of a label are replayed from its append-only
 - a machine proposal is a barrier: nothing before it can be undone from the UI.
 
 Undo on a frame reverts the newest change of either tool (restoring its ``before``
-payload, as a new ``undo`` revision); changes made together (a swap, a whole-frame accept)
+payload, as a new ``undo`` revision); changes made together (a swap, a whole-frame accept, the difficult flag)
 are undone together. Only your own changes can be undone. The usual version check applies:
 if the label moved on since the page loaded it, the undo is refused as an edit conflict.
 """
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 from sqlalchemy.orm import Session
 
 from labeltool.curate.actions import ActionError, EditResult, check_versions, current_record
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.users import SessionUser, frame_lane, lane_for
 from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
@@ -34,7 +34,7 @@ from labeltool.store.videos import get_frame
 if TYPE_CHECKING:
     from labeltool.store.models import Revision
 
-GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame"})
+GROUPED_ACTIONS = frozenset({"swap", "accept-frame", "reject-frame", "difficult", "not-difficult"})
 BARRIER_ACTIONS = frozenset({"propose"})
 
 
@@ -87,6 +87,7 @@ def _step(
     def _tx(session: Session) -> EditResult:
         lane = lane_for(session, user, video_id)
         frame = get_frame(session, video_id, int(frame_index))
+        lane = frame_lane(session, user, frame.id, lane)
         stacks: dict[str, Stacks] = {}
         for tool in TOOLS:
             row = get_label_row(session, frame.id, tool, lane)

@@ -18,7 +18,8 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from labeltool.record import LabelStatus
+from labeltool.curate.users import GOLD_LANE_OFFSET
+from labeltool.record import LabelStatus, frame_difficult
 from labeltool.review.effort import (
     SCRATCH,
     LabelFact as EffortLabel,
@@ -114,7 +115,8 @@ def _effort_facts(session: Session, frame_vname: dict[int, str], frame_index: di
                 select(Revision.label_id, Revision.version, Revision.created_at, Revision.after)
                 .where(Revision.label_id.in_(chunk), Revision.action == "propose").order_by(Revision.id)):
             revisions.append(EffortRevision(label_id, version, None, "propose", created, after))
-        for row in session.scalars(select(Label).where(Label.id.in_(chunk)).order_by(Label.id)):
+        for row in session.scalars(select(Label).where(Label.id.in_(chunk), Label.lane < GOLD_LANE_OFFSET)
+                                   .order_by(Label.id)):  # gold lanes are scored apart (review.gold)
             rec = record_from_row(row)
             labels.append(EffortLabel(row.id, frame_vname[row.frame_id], row.frame_id, frame_index[row.frame_id],
                                       row.lane, row.tool, row.status, rec.rle, rec.tip_xy))
@@ -127,7 +129,7 @@ def _effort_facts(session: Session, frame_vname: dict[int, str], frame_index: di
             if row.id not in seen and (row.frame_id, row.lane) in pairs:
                 labels.append(EffortLabel(row.id, frame_vname[row.frame_id], row.frame_id, frame_index[row.frame_id],
                                           row.lane, row.tool, row.status, {}, None))
-    return labels, revisions
+    return labels, [r for r in revisions if r.label_id in seen]
 
 
 def load_facts(session: Session) -> dict[str, Any]:
@@ -142,6 +144,7 @@ def load_facts(session: Session) -> dict[str, Any]:
         LabelFact(frame_vname[f], f, tool, lane, status, name(author))
         for f, tool, lane, status, author in session.execute(
             select(Label.frame_id, Label.tool, Label.lane, Label.status, Label.author_id)
+            .where(Label.lane < GOLD_LANE_OFFSET)  # gold lanes are scored apart (review.gold)
             .order_by(Label.frame_id, Label.tool, Label.lane)
         )
     ]
@@ -201,6 +204,7 @@ def load_facts(session: Session) -> dict[str, Any]:
             frame_index=frame_index[r.frame_id], tool=r.tool,
             user_a=name(other.author_id), user_b=name(r.author_id), rle_a=record[other.id].rle,
             rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
+            difficult=frame_difficult((record[other.id], record[r.id])),
         ))
     effort_labels, effort_revisions = _effort_facts(session, frame_vname, frame_index, name)
     runs = {r.id: (r.proposer, dict(r.model_ids or {})) for r in session.scalars(select(Run).order_by(Run.id))}
@@ -259,8 +263,10 @@ def model_rows(models: list[dict[str, Any]], by_model: list[dict]) -> list[dict]
     return rows
 
 
-def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> dict[str, Any]:
-    """The report dict from :func:`load_facts` output (pure)."""
+def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None,
+                    include_difficult: bool = False) -> dict[str, Any]:
+    """The report dict from :func:`load_facts` output (pure); agreement leaves out frames flagged
+    difficult unless ``include_difficult``."""
     work = work_sets(facts["selected"], facts["assigned_all"], facts["labels"])
     by_name = {v.name: v for v in facts["videos"].values()}
     assigned = {}
@@ -276,7 +282,8 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
     rates = throughput_summary(hours)
     residents = resident_progress(facts["assignments"], work, facts["labels"], users=facts["residents"], rates=rates)
     corrections = corrections_to_rows(facts["corrections"])
-    agreements = agreements_to_rows(facts["agreements"])
+    agreements = agreements_to_rows(facts["agreements"], include_difficult=include_difficult)
+    left_out = sum(1 for f in facts["agreements"] if f.difficult) if not include_difficult else 0
     effort = effort_report(label_rows(facts["effort_labels"], facts["effort_revisions"], origin_from_runs(facts["runs"])))
     return {
         "generated_at": (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H:%M:%SZ"),
@@ -295,6 +302,7 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
             "overall": summarise(agreements, None),
             "by_pair": summarise(agreements, "pair"),
             "by_video": summarise(agreements, "video"),
+            "difficult_left_out": left_out,
         },
         "effort": effort,
         "models": model_rows(facts["models"], effort["by_model"]),
@@ -303,6 +311,6 @@ def facts_to_report(facts: dict[str, Any], *, now: datetime | None = None) -> di
     }
 
 
-def build_report(store: Store, *, now: datetime | None = None) -> dict[str, Any]:
+def build_report(store: Store, *, now: datetime | None = None, include_difficult: bool = False) -> dict[str, Any]:
     """Read the store and build the lead's report."""
-    return facts_to_report(store.read(load_facts), now=now)
+    return facts_to_report(store.read(load_facts), now=now, include_difficult=include_difficult)

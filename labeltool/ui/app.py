@@ -16,20 +16,22 @@ from pathlib import Path
 from typing import Any
 
 from labeltool.record import TOOLS
+from labeltool.refine.propagate import MIN_CONFIDENCE
 from labeltool.store import Store
 from labeltool.ui import views
 from labeltool.ui.handlers import POINT_MODES, UiConfig, UiHandlers
 from labeltool.ui.screen import Screen
-from labeltool.ui.state import EditorState, PageState, points_from_value
+from labeltool.ui.state import DEFAULT_OPACITY, EditorState, PageState, points_from_value
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+SCRIPTS = ("shortcuts.js", "timeline.js", "painter.js")  # loaded into the page head, in this order
 EVENT_OPTS: dict[str, Any] = {"show_progress": "hidden", "queue": False}
 
 # Which parts of the page each kind of event may change: fewer outputs, less work in the browser.
-OUT_FRAME = ("overview", "header", "status", "view", "points", "editor", "editor_state")
-OUT_OPEN = OUT_FRAME + ("queue", "progress", "meta")
+OUT_FRAME = ("overview", "header", "status", "view", "points", "editor", "editor_state", "paint_ack")
+OUT_OPEN = OUT_FRAME + ("queue", "progress", "timeline", "meta")
 OUT_LIGHT = ("header", "status", "view", "progress")  # the queue follows in a chained event
-OUT_PAINT = ("overview", "header", "status", "view", "editor_state")
+OUT_PAINT = ("overview", "header", "status", "view", "editor", "editor_state", "paint_ack")
 
 
 def static_text(name: str) -> str:
@@ -49,7 +51,8 @@ def page_assets() -> dict[str, Any]:
         font_mono=["JetBrains Mono", "Menlo", "Consolas", "monospace"],
         radius_size=gr.themes.sizes.radius_sm, text_size=gr.themes.sizes.text_sm, spacing_size=gr.themes.sizes.spacing_sm,
     )
-    return {"css": static_text("labeltool.css"), "head": f"<script>{static_text('shortcuts.js')}</script>", "theme": theme}
+    scripts = "".join(f"<script>{static_text(name)}</script>" for name in SCRIPTS)
+    return {"css": static_text("labeltool.css"), "head": scripts, "theme": theme}
 
 
 def html(value: str = "", **kwargs: Any) -> Any:
@@ -99,14 +102,20 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                                     elem_id="lt-overview", buttons=["fullscreen"], container=False,
                                 )
                             with gr.Tab("Paint", id="paint") as paint_tab:
-                                editor = gr.ImageEditor(
-                                    label="Paint mask", show_label=False, type="numpy", image_mode="RGBA", format="png",
-                                    sources=[], transforms=[], canvas_size=(640, 480), elem_id="lt-editor",
-                                    layers=gr.LayerOptions(allow_additional_layers=False, layers=["mask"]),
-                                    brush=gr.Brush(colors=["rgb(38,139,255)", "rgb(255,149,0)"], color_mode="fixed",
-                                                   default_size=10),
-                                    eraser=gr.Eraser(default_size=12), buttons=[], height=560, container=False,
-                                )
+                                # The painter (static/painter.js) draws itself into lt-editor; the server
+                                # puts what it loads into lt-paint-src and its answers into lt-paint-ack;
+                                # strokes go out through lt-paint-data and lt-paint-send (nothing is uploaded).
+                                html('<div class="lt-painter"></div>', elem_id="lt-editor")
+                                editor = html(elem_id="lt-paint-src", elem_classes="lt-hidden")
+                                paint_ack = html(elem_id="lt-paint-ack", elem_classes="lt-hidden")
+                                paint_data = gr.Textbox(show_label=False, container=False, elem_id="lt-paint-data",
+                                                        elem_classes="lt-hidden", max_lines=1)
+                                paint_send = gr.Button("send stroke", elem_id="lt-paint-send", elem_classes="lt-hidden")
+                        # The strip is drawn by static/timeline.js into lt-timeline; lt-timeline-data
+                        # carries its cells (replaced by the server, never shown).
+                        html('<div class="lt-tl"><canvas class="lt-tl-canvas"></canvas>'
+                             '<div class="lt-tl-tip" hidden></div></div>', elem_id="lt-timeline")
+                        timeline = html(elem_id="lt-timeline-data")
                         with gr.Row(elem_classes="lt-nav"):
                             prev_btn = gr.Button("◀ Prev (p)", elem_id="lt-prev", size="sm")
                             next_btn = gr.Button("Next (n) ▶", elem_id="lt-next", size="sm", variant="primary")
@@ -128,11 +137,13 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                             reject_btn = gr.Button("Reject (r)", elem_id="lt-reject", size="sm", variant="stop")
                         with gr.Row():
                             absent_btn = gr.Button("Absent (x)", elem_id="lt-absent", size="sm")
-                            clear_tip_btn = gr.Button("Clear tip", elem_id="lt-clear-tip", size="sm")
+                            occluded_btn = gr.Button("Occluded (o)", elem_id="lt-occluded", size="sm")
+                        clear_tip_btn = gr.Button("Clear tip", elem_id="lt-clear-tip", size="sm")
                         html('<div class="lt-group">Whole frame</div>')
                         with gr.Row():
                             accept_frame_btn = gr.Button("Accept frame", elem_id="lt-accept-frame", size="sm", variant="primary")
                             reject_frame_btn = gr.Button("Reject frame", elem_id="lt-reject-frame", size="sm")
+                        difficult_btn = gr.Button("Difficult frame (d)", elem_id="lt-difficult", size="sm")
                         swap_btn = gr.Button("Swap left ⇄ right (s)", elem_id="lt-swap", size="sm")
                         with gr.Row():
                             undo_btn = gr.Button("↶ Undo", elem_id="lt-undo", size="sm")
@@ -141,7 +152,17 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                         with gr.Row():
                             prop_n = gr.Number(value=5, precision=0, minimum=1, maximum=60, label="next N frames",
                                                elem_id="lt-prop-n", min_width=90)
+                            prop_min = gr.Number(value=MIN_CONFIDENCE, minimum=0, maximum=1, step=0.05,
+                                                 label="stop below confidence", elem_id="lt-prop-min", min_width=90)
+                        with gr.Row():
                             prop_btn = gr.Button("Propagate", elem_id="lt-propagate", size="sm")
+                            cancel_btn = gr.Button("Cancel", elem_id="lt-propagate-cancel", size="sm")
+                        with gr.Group(visible=False, elem_id="lt-lead-tools") as lead_tools:
+                            gold_btn = gr.Button("Mark frame gold (lead)", elem_id="lt-mark-gold", size="sm")
+                        html('<div class="lt-group">View</div>')
+                        opacity = gr.Slider(0, 100, value=round(DEFAULT_OPACITY * 100), step=1, label="Mask opacity %",
+                                            elem_id="lt-opacity")
+                        contour = gr.Checkbox(value=False, label="Contours only", elem_id="lt-contour")
                         with gr.Accordion("Keyboard shortcuts", open=False):
                             html(views.shortcuts_html())
             build = _dashboard_builder()
@@ -152,8 +173,9 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
                     gr.Markdown("The dashboard is not installed in this build.")
 
         comps = {"overview": overview, "header": header, "status": status, "view": view_st, "points": points_st,
-                 "queue": queue, "progress": progress, "meta": meta, "editor": editor, "editor_state": editor_st,
-                 "videos": videos, "user": user_html, "dashboard": dash_tab}
+                 "queue": queue, "progress": progress, "timeline": timeline, "meta": meta, "editor": editor,
+                 "editor_state": editor_st, "paint_ack": paint_ack, "videos": videos, "user": user_html, "dashboard": dash_tab,
+                 "lead_tools": lead_tools}
         # The Gradio boundary: what the gr.State components hold, as the handlers' typed state.
         typed = {id(view_st): PageState.from_value, id(editor_st): EditorState.from_value,
                  id(points_st): points_from_value}
@@ -187,10 +209,10 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             _call.__dict__["__signature__"], _call.__annotations__ = _signature(len(inputs), with_event)
             dep = trigger(_call, inputs=inputs, outputs=[comps[n] for n in order], **{**EVENT_OPTS, **opts})
             if then_queue:  # the queue table follows, after the answer to the click is on screen
-                dep.then(queue_refresh, inputs=[view_st], outputs=[queue, progress], **EVENT_OPTS)
+                dep.then(queue_refresh, inputs=[view_st], outputs=[queue, progress, timeline], **EVENT_OPTS)
 
         def queue_refresh(state: Any, request: Any) -> tuple:
-            return h.on_queue(PageState.from_value(state), request).as_tuple(["queue", "progress"])
+            return h.on_queue(PageState.from_value(state), request).as_tuple(["queue", "progress", "timeline"])
 
         queue_refresh.__annotations__ = {"request": gr.Request}  # resolved here, not from a string
 
@@ -218,13 +240,18 @@ def build_blocks(store: Store, config: UiConfig | None = None) -> Any:
             wire(btn.click, lambda s, t, e, r, st=status_: h.on_frame_status(s, t, e, st, r), base, OUT_LIGHT,
                  name=name, then_queue=True)
         for btn, fn in ((absent_btn, h.on_absent), (clear_tip_btn, h.on_clear_tip), (swap_btn, h.on_swap),
-                        (undo_btn, h.on_undo), (redo_btn, h.on_redo)):
+                        (undo_btn, h.on_undo), (redo_btn, h.on_redo), (occluded_btn, h.on_occluded)):
             wire(btn.click, fn, base, OUT_FRAME, then_queue=True)
-        wire(prop_btn.click, h.on_propagate, [*base, prop_n], OUT_FRAME, show_progress="minimal", then_queue=True)
-        wire(editor.input, h.on_paint, [editor, view_st, tool, editor_st], OUT_PAINT, trigger_mode="always_last",
+        wire(difficult_btn.click, h.on_difficult, base, OUT_LIGHT, then_queue=True)
+        wire(gold_btn.click, h.on_mark_gold, base, ("status",), then_queue=True)
+        wire(prop_btn.click, h.on_propagate, [*base, prop_n, prop_min], OUT_FRAME, show_progress="minimal",
              then_queue=True)
+        wire(cancel_btn.click, h.on_cancel_propagation, [], ("status",), name="cancel_propagation")
+        wire(paint_send.click, h.on_paint, [paint_data, view_st, tool, editor_st], OUT_PAINT, then_queue=True)
         # Edits save as they are made; Save sends again what a full disk or read-only database refused.
-        wire(save_btn.click, h.on_save, [editor, view_st, tool, editor_st], OUT_FRAME, then_queue=True)
+        wire(save_btn.click, h.on_save, [paint_data, view_st, tool, editor_st], OUT_FRAME, then_queue=True)
+        for control in (opacity.release, contour.input):
+            wire(control, h.on_display, [*with_points, opacity, contour], OUT_FRAME, name="display")
     blocks.labeltool_handlers = h  # the bench reads server-side timings from here
     return blocks
 

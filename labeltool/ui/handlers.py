@@ -17,12 +17,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from labeltool.curate.frames import FrameCache, FrameView, load_view
-from labeltool.curate.queue import FrameItem, frame_items, next_unfinished, visible_videos
-from labeltool.curate.users import SessionUser, lane_for
+from labeltool.curate.gold import timeline_gold
+from labeltool.curate.queue import FrameItem, frame_items_for, next_unfinished, visible_videos
+from labeltool.curate.users import SessionUser
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
 from labeltool.ui.auth import require_user
-from labeltool.ui.edits import POINT_MODES, EditHandlers, need_page
+from labeltool.ui.edits import POINT_MODES, Cancels, EditHandlers, need_page
 from labeltool.ui.screen import (
     EventOrder,
     Paint,
@@ -56,6 +57,7 @@ class UiHandlers(EditHandlers):
         self.frames = FrameCache(store)
         self.timings: deque[tuple[str, float]] = deque(maxlen=2000)  # (handler, seconds) of recent events
         self.order = EventOrder()  # late answers never redraw an older frame (see app.wire)
+        self.cancels = Cancels()   # running propagations, by page
 
     # -- helpers --------------------------------------------------------------------------
     def user(self, request: Any) -> SessionUser:
@@ -71,7 +73,11 @@ class UiHandlers(EditHandlers):
 
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
-        return self.store.read(lambda s: frame_items(s, video_id, lane_for(s, user, video_id)))
+        return self.store.read(lambda s: frame_items_for(s, user, video_id))
+
+    def gold(self, user: SessionUser, video_id: int) -> set[int]:
+        """Gold frame ids to mark on the timeline: for leads and engineers only (residents see none)."""
+        return timeline_gold(self.store, user, int(video_id))
 
     def segmenter(self) -> Any:
         """The SAM 2 segmenter when configured (loaded once, on first use)."""
@@ -96,7 +102,9 @@ class UiHandlers(EditHandlers):
             view = self.view(user, int(video_id), int(index))
         except StoreError as exc:
             return status_screen(str(exc), "error")
-        return open_screen(view, tool, editor, items) if with_queue else frame_screen(view, tool, editor)
+        if not with_queue:
+            return frame_screen(view, tool, editor)
+        return open_screen(view, tool, editor, items, gold=self.gold(user, video_id))
 
     # -- page load and navigation ---------------------------------------------------------
     def on_load(self, tool: str, editor: EditorState | None, request: Any) -> Screen:
@@ -104,15 +112,28 @@ class UiHandlers(EditHandlers):
 
         user = self.user(request)
         vids = self.store.read(lambda s: visible_videos(s, user))
-        shown = {"user": views.user_html(user), "dashboard": gr.update(visible=user.role == "lead")}
+        lead = user.role == "lead"
         if not vids:
             screen = status_screen("no videos are assigned to you yet; ask a lead to assign one", "warn")
             screen.videos = gr.update(choices=[], value=None)
         else:
-            screen = self._open(request, vids[0].video_id, None, tool, editor)
-            screen.videos = gr.update(choices=views.video_choices(vids), value=vids[0].video_id)
-        screen.user, screen.dashboard = shown["user"], shown["dashboard"]
+            video_id, index = _deep_link(request, {v.video_id for v in vids})
+            video_id = vids[0].video_id if video_id is None else video_id
+            screen = self._open(request, video_id, index, tool, editor)
+            screen.videos = gr.update(choices=views.video_choices(vids), value=video_id)
+        screen.user, screen.dashboard = views.user_html(user), gr.update(visible=lead)
+        screen.lead_tools = gr.update(visible=lead)
         return screen
+
+    def on_mark_gold(self, page: PageState | None, tool: str, editor: EditorState | None, request: Any) -> Screen:
+        """A lead marks the frame on screen gold (its lane-0 labels become the reference)."""
+        from labeltool.curate.gold import mark_from_page
+
+        try:
+            p = need_page(page)
+            return status_screen(mark_from_page(self.store, self.user(request), p.video_id, p.frame_index), "ok")
+        except StoreError as exc:
+            return status_screen(str(exc), "error")
 
     def on_video(self, video_id: Any, tool: str, editor: EditorState | None, request: Any) -> Screen:
         if video_id in (None, ""):
@@ -154,7 +175,8 @@ class UiHandlers(EditHandlers):
         """Queue and progress only (run right after every edit)."""
         if page is None:
             return Screen()
-        return queue_screen(self.items(self.user(request), page.video_id))
+        user = self.user(request)
+        return queue_screen(self.items(user, page.video_id), page.video_id, gold=self.gold(user, page.video_id))
 
     def on_tool(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
                 request: Any) -> Screen:
@@ -164,6 +186,17 @@ class UiHandlers(EditHandlers):
         return frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor or EditorState(),
                             points=points)
 
+    def on_display(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
+                   opacity_pct: Any, contour: Any, request: Any) -> Screen:
+        """The mask opacity (percent) or contours-only changed: kept for the page, frame redrawn."""
+        editor = (editor or EditorState()).with_display(_fraction(opacity_pct, editor), contour)
+        if page is None:
+            return Screen(editor_state=editor)
+        user = self.user(request)
+        screen = frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor, points=points)
+        screen.status, screen.editor_state = None, editor
+        return screen
+
     def on_tab(self, page: PageState | None, tool: str, editor: EditorState | None, active: bool,
                request: Any) -> Screen:
         editor = (editor or EditorState()).with_active(active)
@@ -171,8 +204,31 @@ class UiHandlers(EditHandlers):
             return Screen(editor_state=editor)
         user = self.user(request)
         screen = frame_screen(self.view(user, page.video_id, page.frame_index), tool, editor, paint=Paint.REDRAW)
-        screen.status = None
+        screen.status, screen.editor_state = None, editor
         return screen
 
 
+def _fraction(pct: Any, editor: EditorState | None) -> float:
+    try:
+        return float(pct) / 100.0
+    except (TypeError, ValueError):
+        return (editor or EditorState()).opacity
+
+
 __all__ = ["POINT_MODES", "Screen", "UiConfig", "UiHandlers"]
+
+
+def _deep_link(request: Any, visible: set[int]) -> tuple[int | None, int | None]:
+    """``/?video=ID&frame=N`` (the dashboard's links): the video (if this user may open it) and frame."""
+    try:  # a request built without a query string (a direct call) has none
+        params = getattr(request, "query_params", None) or {}
+    except KeyError:
+        return None, None
+    try:
+        video_id = int(params.get("video")) if params.get("video") else None
+        index = int(params.get("frame")) if params.get("frame") not in (None, "") else None
+    except (TypeError, ValueError):
+        return None, None
+    if video_id not in visible:
+        return None, None
+    return video_id, index

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import html
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
+from labeltool.curate import timeline
 from labeltool.curate.frames import FrameView
 from labeltool.curate.queue import FrameItem, VideoItem, queue_order
 from labeltool.curate.users import SessionUser
-from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
-from labeltool.ui.render import TOOL_COLORS, mask_to_layer, overlay_rgb
+from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus, frame_difficult
+from labeltool.ui.render import FILL_ALPHA, TOOL_COLORS, mask_to_layer, overlay_rgb
 from labeltool.ui.state import PageState
 
 QUEUE_ROWS = 12
@@ -27,7 +29,8 @@ def esc(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
-def overview_image(view: FrameView, tool: str, points: list[list[float]] | None = None) -> np.ndarray:
+def overview_image(view: FrameView, tool: str, points: list[list[float]] | None = None, *,
+                   opacity: float = FILL_ALPHA, contour: bool = False) -> np.ndarray:
     labels = view.labels
     warn = [t for t in TOOLS if labels[t].flags.get("tip_outside_mask")]
     return overlay_rgb(
@@ -36,15 +39,19 @@ def overview_image(view: FrameView, tool: str, points: list[list[float]] | None 
         {t: labels[t].tip_xy for t in TOOLS},
         active_tool=tool,
         points=[(float(x), float(y), int(lab)) for x, y, lab in (points or [])],
-        warn_tools=warn,
+        warn_tools=warn, fill_alpha=opacity, contour_only=contour,
+        occluded_tools=[t for t in TOOLS if labels[t].occluded],
     )
 
 
-def editor_value(view: FrameView, tool: str) -> dict[str, Any]:
-    """Background: the frame with the *other* tool drawn faintly; one layer: this tool's mask."""
+def editor_images(view: FrameView, tool: str, *, opacity: float = FILL_ALPHA,
+                  contour: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """What the painter shows: the frame with the *other* tool drawn faintly (RGB), and this
+    tool's mask as an RGBA image whose alpha is the mask."""
     other = "right" if tool == "left" else "left"
-    bg = overlay_rgb(view.rgb, {other: view.labels[other].mask}, {other: view.labels[other].tip_xy}, active_tool=tool)
-    return {"background": bg, "layers": [mask_to_layer(view.labels[tool].mask, tool)], "composite": None}
+    bg = overlay_rgb(view.rgb, {other: view.labels[other].mask}, {other: view.labels[other].tip_xy}, active_tool=tool,
+                     fill_alpha=opacity, contour_only=contour)
+    return bg, mask_to_layer(view.labels[tool].mask, tool)
 
 
 def _chip(tool: str, rec: LabelRecord) -> str:
@@ -53,8 +60,13 @@ def _chip(tool: str, rec: LabelRecord) -> str:
     extra = ""
     if rec.flags.get("tip_outside_mask"):
         extra = '<span class="lt-flag" title="the tip is outside the mask">tip off mask</span>'
+    if rec.occluded:
+        extra += f'<span class="lt-flag lt-flag-info" id="lt-occluded-{tool}">occluded</span>'
     if rec.flags.get("propagated") and rec.status is LabelStatus.PROPOSED:
-        extra += f'<span class="lt-flag lt-flag-info">propagated from {esc(rec.flags.get("propagated_from"))}</span>'
+        conf = rec.flags.get("propagation_confidence")
+        conf_txt = f" · confidence {float(conf):.2f}" if isinstance(conf, (int, float)) else ""
+        extra += (f'<span class="lt-flag lt-flag-info" id="lt-propagated-{tool}">propagated from '
+                  f'{esc(rec.flags.get("propagated_from"))}{conf_txt}</span>')
     src = "" if rec.source == NO_SOURCE else f' · {esc(rec.source)}'
     score = f" · {rec.score:.2f}" if rec.score is not None else ""
     return (
@@ -73,6 +85,8 @@ def frame_header(page: PageState, labels: dict[str, LabelRecord]) -> str:
         f'<span class="lt-time">{page.timestamp_s:.2f} s</span>'
         f'<span class="lt-native">source frame {page.source_index}</span>'
         + (f'<span class="lt-lane">lane {page.lane}</span>' if page.lane else "")
+        + ('<span class="lt-flag lt-flag-difficult" id="lt-frame-difficult" title="left out of 3D metrics and '
+           'agreement">difficult</span>' if frame_difficult(labels.values()) else "")
         + '</div><div class="lt-chips">' + "".join(_chip(t, labels[t]) for t in TOOLS) + "</div>"
     )
 
@@ -135,6 +149,14 @@ def queue_html(items: list[FrameItem]) -> str:
             f'<table class="lt-queue"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
 
 
+def timeline_html(items: list[FrameItem], video_id: int, *, gold: Iterable[int] = ()) -> str:
+    """The timeline's data for ``static/timeline.js``: one 4-character cell per frame
+    (:mod:`labeltool.curate.timeline`); the browser repaints only the cells that changed."""
+    cells = timeline.encode(timeline.timeline_cells(items, gold=gold))
+    return (f'<div class="lt-tl-data" data-video="{int(video_id)}" data-n="{len(items)}" '
+            f'data-low="{timeline.LOW_SHADE}" data-cells="{esc(cells)}"></div>')
+
+
 def progress_html(items: list[FrameItem]) -> str:
     return progress_bar(sum(1 for it in items if it.done), len(items))
 
@@ -155,9 +177,12 @@ def video_choices(items: list[VideoItem]) -> list[tuple[str, int]]:
 def shortcuts_html() -> str:
     keys = [
         ("n / p", "next / previous frame"), ("u", "next unfinished"), ("a", "accept tool"),
-        ("shift+a", "accept frame"), ("r", "reject tool"), ("x", "tool absent"), ("s", "swap left/right"),
+        ("shift+a", "accept frame"), ("r", "reject tool"), ("x", "tool absent"), ("o", "tool occluded"),
+        ("d", "frame difficult"), ("s", "swap left/right"),
         ("1 / 2", "left / right tool"), ("t", "tip mode"), ("+ / -", "positive / negative point"),
-        ("f", "refine from points"), ("b / e", "brush / eraser"), ("v", "review view"),
+        ("f", "refine from points"), ("b / e", "brush / eraser"), ("[ / ]", "brush smaller / larger"),
+        ("v", "review view"), ("z / shift+z / 0", "zoom in / out / fit"), ("arrows", "pan when zoomed"),
+        ("l / shift+l", "next / previous low-confidence frame"),
         ("ctrl+z", "undo"), ("ctrl+shift+z", "redo"),
     ]
     body = "".join(f"<tr><td><kbd>{esc(k)}</kbd></td><td>{esc(v)}</td></tr>" for k, v in keys)
