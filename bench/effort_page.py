@@ -1,22 +1,16 @@
 """The scripted resident's hands: the correction page driven through Playwright, nothing else.
 
 Every action goes through the page a person uses: keys (``1``/``2``, ``a``, ``x``, ``t``,
-``v``, ``b``/``e``), clicks on the Review image and on buttons, the editor's own brush and
-eraser size sliders, and strokes on the editor's canvas. Each action returns once the page has
-the server's answer to it (the answer to that button's or component's event, matched by
-Gradio's trigger id), so the caller can read back what was saved.
+``v``, ``b``/``e``, ``[``/``]`` for the pen size), clicks on the Review image and on buttons,
+and mouse drags on the painter (``static/painter.js``, the Paint tab). Each action returns once
+the page has the server's answer to it (the answer to that button's or component's event,
+matched by Gradio's trigger id), so the caller can read back what was saved.
 
-Strokes are the pointer events a mouse drag produces (``pointerdown``, ``pointermove``...,
-``pointerup`` on the editor's canvas), dispatched inside the page in one call: Playwright's
-own mouse waits for a rendered frame after every move, which takes 0.5-10 s per move with
-software WebGL on a loaded 2-core machine, while the editor paints the same stroke from
-these events.
-
-Before a stroke the resident waits until the canvas shows the label the store holds (a
-screenshot of the canvas, compared pixel by pixel with the editor's background and the
-layer colours): Gradio's ImageEditor reloads its layers from the server's answer and from
-its own exports for a while after every change, and a stroke drawn on a stale layer would
-save that layer.
+Before a stroke the resident waits until the painter holds the label the store holds (the
+frame on the page, the tool, the label's version, its mask loaded: what
+``window.labeltoolPainter.state()`` and the painter's ``data-ready`` say) and has no stroke in
+flight; after it, until the painter has the stroke's answer (it sends the next stroke on the
+version that answer names).
 """
 
 from __future__ import annotations
@@ -25,8 +19,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -34,23 +26,7 @@ VIEWPORT = {"width": 1600, "height": 1000}
 SIZE_WH = (640, 480)
 QUIET_MS = 400          # the editor counts as settled after this long without a request of its own
 ANSWER_TIMEOUT_MS = 180_000
-LAYER_ALPHA = 150 / 255.0
-POPOVER_MARGIN_PX = 8   # around the size slider's pop-over (its shadow)
-CURSOR_MARGIN_PX = 6    # around the brush outline the editor draws at the pointer
-
-STROKE_JS = """
-([pts]) => {
-  const c = document.querySelector('#lt-editor canvas');
-  const ev = (type, [x, y], buttons) => c.dispatchEvent(new PointerEvent(type, {
-    clientX: x, clientY: y, bubbles: true, cancelable: true, pointerId: 1, pointerType: 'mouse',
-    isPrimary: true, button: 0, buttons}));
-  ev('pointermove', pts[0], 0);
-  ev('pointerdown', pts[0], 1);
-  for (const p of pts.slice(1)) ev('pointermove', p, 1);
-  ev('pointerup', pts[pts.length - 1], 0);
-  return pts.length;
-}
-"""
+PAINTER_SIZES = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 40, 48, 64)  # static/painter.js SIZES, px wide
 
 
 class PageError(RuntimeError):
@@ -103,10 +79,7 @@ class ResidentPage:
         self._ids: dict[str, int] = {}
         self.tab = "review"
         self.editor_tool: str | None = None
-        self.sizes: dict[str, int] = {}
         self.tool = "left"
-        self.largest_size = 0
-        self.cursor_xy: tuple[float, float] = (SIZE_WH[0] / 2, SIZE_WH[1] / 2)  # image pixel under the pointer
         self.phases: list[tuple[float, float, float]] = []  # per stroke: tools and size, canvas wait, answer
 
     # -- waiting ---------------------------------------------------------------------------
@@ -215,127 +188,76 @@ class ResidentPage:
         self.page.locator("#lt-prop-n input").fill(str(n_frames))
         return self.answer("lt-propagate", lambda: self.page.click("#lt-propagate"), n_inputs=4)
 
-    def stroke(self, points_xy: list[tuple[float, float]], size: int, *, eraser: bool, shows: Any) -> dict:
-        """One brush or eraser stroke of ``size`` through image pixels ``points_xy``.
-
-        ``shows(canvas_rgb, hidden) -> bool`` says whether the canvas shows the label the store holds;
-        the stroke waits for it (see the module docstring).
-        """
+    def stroke(self, points_xy: list[tuple[float, float]], size: int, *, eraser: bool, version: int) -> dict:
+        """One brush or eraser stroke of radius ``size`` (the policy's brush model) through image
+        pixels ``points_xy``, on the label the store holds at ``version`` (the stroke waits until
+        the painter holds that version, see the module docstring)."""
         t0 = time.perf_counter()
         self.paint(eraser)
-        self.set_size(size, eraser=eraser)
+        self.set_size(size)
         t1 = time.perf_counter()
-        self.wait_canvas(shows)
+        self.wait_painter(version)
         t2 = time.perf_counter()
         pts = [self.canvas_point(x, y) for x, y in points_xy]
-        out = self.answer("lt-editor", lambda: self.page.evaluate(STROKE_JS, [pts]), n_inputs=4)
-        self.cursor_xy = tuple(points_xy[-1])
-        self.settle()  # the editor may send the stroke more than once (its first export can precede the end)
+        out = self.answer("lt-paint-send", lambda: self._drag(pts), n_inputs=4)
+        self.page.wait_for_function(
+            "() => { const p = window.labeltoolPainter.state(); return !p.inflight && !p.queued; }",
+            timeout=ANSWER_TIMEOUT_MS)
         self.phases.append((t1 - t0, t2 - t1, time.perf_counter() - t2))
         return out
 
-    # -- the paint editor ----------------------------------------------------------------
+    def _drag(self, pts: list[tuple[float, float]]) -> None:
+        mouse = self.page.mouse
+        mouse.move(*pts[0])
+        mouse.down()
+        for p in pts[1:]:
+            mouse.move(*p)
+        mouse.up()
+
+    # -- the painter (static/painter.js) -----------------------------------------------------
+    def painter(self) -> dict:
+        return self.page.evaluate("() => window.labeltoolPainter.state()")
+
     def paint(self, eraser: bool) -> None:
+        """The Paint tab with the brush (``b``) or the eraser (``e``) selected."""
         label = "Erase" if eraser else "Brush"
-        if self.tab != "paint":
+        if self.tab != "paint" or self.editor_tool != label:
             self.page.keyboard.press("e" if eraser else "b")
             self.page.wait_for_function(
-                "() => { const e = document.querySelector('#lt-editor');"
-                " return e && e.querySelector('canvas') && /\\d+%/.test(e.innerText) && /Layer 1/.test(e.innerText); }",
-                timeout=ANSWER_TIMEOUT_MS)
+                "(l) => document.querySelector(`#lt-editor button[aria-label=\"${l}\"]`)"
+                "?.getAttribute('aria-pressed') === 'true'", arg=label, timeout=ANSWER_TIMEOUT_MS)
             self.tab = "paint"
-            self.editor_tool = None
-            self.settle()
-            self.zoom_100()
-        if self.editor_tool != label:
-            button = self.page.locator(f'#lt-editor button[aria-label="{label}"]')
-            if "highlight" not in (button.get_attribute("class") or ""):
-                button.click()
-            self.page.wait_for_function(
-                "(l) => document.querySelector(`#lt-editor button[aria-label=\"${l}\"]`)?.classList.contains('highlight')",
-                arg=label)
             self.editor_tool = label
 
-    def zoom_100(self) -> None:
-        """Show the frame at 100 % (the editor fits it to the canvas on every frame it loads)."""
-        if "100%" in self.page.inner_text("#lt-editor .zoom-number"):
-            return
-        self.page.click("#lt-editor .zoom-number span")
-        self.page.locator("#lt-editor .zoom-controls button", has_text="100%").click()
-        self.page.wait_for_function("() => /^100%/.test(document.querySelector('#lt-editor .zoom-number').innerText)")
+    def set_size(self, size: int) -> None:
+        """The painter's pen is ``2 * size`` px wide (it paints pixels closer than ``size`` to the
+        stroke); ``[`` / ``]`` step through its sizes."""
+        width = 2 * int(size)
+        if width not in PAINTER_SIZES:
+            raise PageError(f"the painter has no {width} px pen (sizes {PAINTER_SIZES})")
+        for _ in range(len(PAINTER_SIZES)):
+            now = int(self.painter()["size"])
+            if now == width:
+                return
+            self.page.keyboard.press("]" if now < width else "[")
+        raise PageError(f"the painter's size stayed at {self.painter()['size']}, not {width}")
 
-    def set_size(self, size: int, *, eraser: bool) -> None:
-        label = "Eraser Size" if eraser else "Brush Size"
-        if self.sizes.get(label) == size:
-            return
-        picker = "eraser_picker" if eraser else "size_picker"  # the classes Gradio gives the two pop-overs
-        slider = self.page.locator(f"#lt-editor .{picker} input[type=range]")
-        if not slider.is_visible():
-            self.page.locator(f'#lt-editor button[aria-label="{label}"]').click()
-            slider.wait_for(state="visible")
-        slider.fill(str(int(size)))
-        if slider.input_value() != str(int(size)):
-            raise PageError(f"the {label.lower()} slider shows {slider.input_value()}, not {size}")
-        self.sizes[label] = size
-        self.largest_size = max(self.largest_size, int(size))  # the outline keeps the old size until a move
-
-    def canvas_box(self) -> dict:
-        return self.page.locator("#lt-editor canvas").first.bounding_box()
+    def wait_painter(self, version: int, timeout_ms: float = ANSWER_TIMEOUT_MS) -> None:
+        """Until the painter holds the frame on the page, the selected tool's label at ``version``
+        (its mask loaded) and has no stroke in flight."""
+        self.page.wait_for_function(
+            """([tool, version]) => { const p = window.labeltoolPainter && window.labeltoolPainter.state();
+              const root = document.querySelector('#lt-editor .lt-painter');
+              const f = document.querySelector('#lt-frameno');
+              return p && p.src && f && String(p.src.frame) === f.dataset.frame && p.src.tool === tool
+                && p.src.version === version && !p.inflight && !p.queued && root
+                && root.dataset.ready === `${p.src.frameId}:${p.src.tool}:${p.src.version}`
+                && document.querySelector('#lt-editor .lt-pt-stage').getBoundingClientRect().width > 10; }""",
+            arg=[self.tool, int(version)], timeout=timeout_ms)
 
     def canvas_point(self, x: float, y: float) -> tuple[float, float]:
-        """Screen position that paints centred on image pixel ``(x, y)`` at 100 % zoom (the editor
-        paints around the pixel corner under the pointer: half a pixel more reaches the centre)."""
-        bb = self.canvas_box()
+        """Screen position of the centre of image pixel ``(x, y)`` on the painter, at any zoom (its
+        stage is transformed as a whole, so the on-screen box maps pixels linearly)."""
+        bb = self.page.locator("#lt-editor .lt-pt-stage").bounding_box()
         w, h = SIZE_WH
-        return bb["x"] + bb["width"] / 2 + (x + 0.5 - w / 2), bb["y"] + bb["height"] / 2 + (y + 0.5 - h / 2)
-
-    def canvas_rgb(self) -> tuple[np.ndarray, np.ndarray]:
-        """What the canvas shows at 100 % zoom: ``(H, W, 3)`` RGB of the frame's pixels, and the
-        ``(H, W)`` pixels hidden under the editor's own pop-overs (the size slider)."""
-        import cv2
-
-        bb = self.canvas_box()
-        w, h = SIZE_WH
-        x0, y0 = bb["x"] + bb["width"] / 2 - w / 2, bb["y"] + bb["height"] / 2 - h / 2
-        png = self.page.screenshot(clip={"x": x0, "y": y0, "width": w, "height": h}, animations="disabled",
-                                   caret="hide")
-        bgr = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
-        if bgr.shape[:2] != (h, w):
-            bgr = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_NEAREST)
-        hidden = np.zeros((h, w), bool)
-        for pop in self.page.locator("#lt-editor .size_picker, #lt-editor .eraser_picker").all():
-            pb = pop.bounding_box() if pop.is_visible() else None
-            if pb:
-                m = POPOVER_MARGIN_PX
-                ys = slice(max(int(pb["y"] - y0) - m, 0), max(int(pb["y"] + pb["height"] - y0) + m, 0))
-                xs = slice(max(int(pb["x"] - x0) - m, 0), max(int(pb["x"] + pb["width"] - x0) + m, 0))
-                hidden[ys, xs] = True
-        # the editor draws its brush outline where the pointer last was, or mid-canvas for a new tool
-        radius = self.largest_size + CURSOR_MARGIN_PX
-        yy, xx = np.ogrid[:h, :w]
-        for cx, cy in (self.cursor_xy, (w / 2, h / 2)):
-            hidden |= (xx - cx) ** 2 + (yy - cy) ** 2 <= radius * radius
-        return bgr[..., ::-1].copy(), hidden
-
-    def wait_canvas(self, shows: Any, timeout_s: float = 120.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            self.settle()
-            if shows(*self.canvas_rgb()):
-                return
-            if time.monotonic() > deadline:
-                raise PageError("the paint editor never showed the stored label")
-            self.page.wait_for_timeout(200)
-
-
-def shown_mask(canvas_rgb: np.ndarray, background_rgb: np.ndarray, colours: list[tuple[int, int, int]]) -> np.ndarray:
-    """Pixels the canvas shows painted: closer to a layer colour over the background than to the background."""
-    s = canvas_rgb.astype(np.float32)
-    bg = background_rgb.astype(np.float32)
-    d_bg = np.abs(s - bg).sum(axis=2)
-    d_layer = np.full(d_bg.shape, np.inf, np.float32)
-    for c in colours:
-        c = np.asarray(c, np.float32)
-        for alpha in (LAYER_ALPHA, 1.0):
-            d_layer = np.minimum(d_layer, np.abs(s - (bg * (1 - alpha) + c * alpha)).sum(axis=2))
-    return d_layer < d_bg
+        return bb["x"] + (x + 0.5) * bb["width"] / w, bb["y"] + (y + 0.5) * bb["height"] / h

@@ -25,9 +25,10 @@ outcome can (see :func:`stroke_pixels`). Every step above is one action; the res
 until it accepts, or stops at :data:`MAX_ACTIONS` actions on the tool (the bench then fails:
 effort only counts for a good label).
 
-**Brush model** (measured on Gradio's ImageEditor in chromium, size = the editor's brush or
-eraser size): a stroke through pixel centres ``p0..pn`` paints every pixel whose centre lies
-closer than ``size`` to the polyline. Pixel ``(x, y)`` has its centre at ``(x, y)``.
+**Brush model** (the painter, ``static/painter.js``: a round pen ``2 * size`` px wide on a
+canvas, thresholded at half coverage): a stroke through pixel centres ``p0..pn`` paints every
+pixel whose centre lies closer than ``size`` to the polyline. Pixel ``(x, y)`` has its centre
+at ``(x, y)``.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ IOU_OK = 0.95
 TIP_OK_PX = 3.0
 START_OVER_PRECISION = 0.5
 MAX_ACTIONS = 30
-STROKE_SIZES = (1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 26, 30, 36)
+STROKE_SIZES = (1, 2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 32)  # radii; the painter's pens are twice as wide
 MAX_STROKE_VERTICES = 16
 
 

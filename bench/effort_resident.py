@@ -1,8 +1,8 @@
 """The scripted resident: the policy (:mod:`bench.effort_policy`) applied through the page
 (:mod:`bench.effort_page`), frame by frame, reading back after every action what the store holds.
 
-The store is only read here (the label the page saved, to decide the next step and to wait
-for the editor to show it); every change goes through the browser.
+The store is only read here (the label the page saved, to decide the next step and the
+version the painter must hold before a stroke); every change goes through the browser.
 """
 
 from __future__ import annotations
@@ -14,13 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from bench.effort_page import ResidentPage, shown_mask
+from bench.effort_page import ResidentPage
 from bench.effort_policy import MAX_ACTIONS, Absent, Accept, Stroke, TipClick, judge, next_action
 
 TOOLS = ("left", "right")
 VERBOSE = bool(os.environ.get("BENCH_EFFORT_VERBOSE"))
-CANVAS_SLACK_PX = 40        # pixels the canvas may disagree with the stored mask (antialiased edges)
-CANVAS_SLACK_SHARE = 0.01   # ... or this share of the mask, whichever is larger
 
 
 class PolicyError(RuntimeError):
@@ -44,7 +42,6 @@ class Resident:
 
     def __init__(self, page: ResidentPage, store: Any, gt: dict[str, Any]) -> None:
         self.page, self.store, self.gt = page, store, gt
-        self._rgb: dict[int, np.ndarray] = {}
         self.log: list[tuple[str, int, str, str]] = []  # (video, frame, tool, action kind)
 
     def stored(self, frame_id: int, tool: str) -> tuple[np.ndarray, tuple[float, float] | None, str, int]:
@@ -63,31 +60,6 @@ class Resident:
 
         return SIZE_WH
 
-    def frame_rgb(self, frame_id: int) -> np.ndarray:
-        if frame_id not in self._rgb:
-            from labeltool.store.videos import frame_rgb
-
-            self._rgb[frame_id] = self.store.read(lambda s: frame_rgb(s, frame_id))
-        return self._rgb[frame_id]
-
-    def _shows(self, frame_id: int, tool: str):
-        from labeltool.ui.render import TOOL_COLORS, overlay_rgb
-
-        mask = self.stored(frame_id, tool)[0]
-        other = "right" if tool == "left" else "left"
-        o_mask, o_tip = self.stored(frame_id, other)[:2]
-        # what the editor's background shows (labeltool.ui.views.editor_value): the other tool drawn faintly
-        background = overlay_rgb(self.frame_rgb(frame_id), {other: o_mask}, {other: o_tip}, active_tool=tool)
-        slack = max(CANVAS_SLACK_PX, CANVAS_SLACK_SHARE * int(mask.sum()))
-
-        def shows(canvas_rgb: np.ndarray, hidden: np.ndarray) -> bool:
-            shown = shown_mask(canvas_rgb, background, [TOOL_COLORS[tool]])
-            wrong = int(np.count_nonzero((shown != mask) & ~hidden))
-            self.last_canvas = (canvas_rgb, hidden, shown, mask, wrong)
-            return wrong <= slack
-
-        return shows
-
     def act(self, frame_id: int, tool: str, action: Any) -> None:
         p = self.page
         if isinstance(action, Accept):
@@ -97,7 +69,7 @@ class Resident:
         elif isinstance(action, TipClick):
             p.click_tip(action.xy)
         elif isinstance(action, Stroke):
-            p.stroke(list(action.points_xy), action.size, eraser=action.eraser, shows=self._shows(frame_id, tool))
+            p.stroke(list(action.points_xy), action.size, eraser=action.eraser, version=self.stored(frame_id, tool)[3])
         else:
             raise TypeError(action)
 
