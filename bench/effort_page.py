@@ -248,10 +248,14 @@ class ResidentPage:
         self.page.wait_for_function(
             """([tool, version]) => { const p = window.labeltoolPainter && window.labeltoolPainter.state();
               const root = document.querySelector('#lt-editor .lt-painter');
+              const src = document.querySelector('#lt-paint-src .lt-paint-src');
               const f = document.querySelector('#lt-frameno');
-              return p && p.src && f && String(p.src.frame) === f.dataset.frame && p.src.tool === tool
-                && p.src.version === version && !p.inflight && !p.queued && root
-                && root.dataset.ready === `${p.src.frameId}:${p.src.tool}:${p.src.version}`
+              // loaded: the painter's data-ready names what the server last gave it (a saved stroke
+              // moves the painter's version on through the stroke's answer, not through a reload)
+              return p && p.src && f && src && root && String(p.src.frame) === f.dataset.frame
+                && p.src.tool === tool && p.src.version === version && !p.inflight && !p.queued
+                && root.dataset.ready === `${src.dataset.frameId}:${src.dataset.tool}:${src.dataset.version}`
+                && String(p.src.frameId) === src.dataset.frameId
                 && document.querySelector('#lt-editor .lt-pt-stage').getBoundingClientRect().width > 10; }""",
             arg=[self.tool, int(version)], timeout=timeout_ms)
 
