@@ -184,9 +184,10 @@ class ResidentPage:
                            n_inputs=5)
 
     def propagate(self, n_frames: int) -> dict:
+        """Propagate the frame to the next ``n_frames`` (its event: view, tool, editor, count, minimum confidence)."""
         self.review()
         self.page.locator("#lt-prop-n input").fill(str(n_frames))
-        return self.answer("lt-propagate", lambda: self.page.click("#lt-propagate"), n_inputs=4)
+        return self.answer("lt-propagate", lambda: self.page.click("#lt-propagate"), n_inputs=5)
 
     def stroke(self, points_xy: list[tuple[float, float]], size: int, *, eraser: bool, version: int) -> dict:
         """One brush or eraser stroke of radius ``size`` (the policy's brush model) through image
