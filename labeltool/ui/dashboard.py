@@ -1,4 +1,4 @@
-"""The lead's dashboard tab: progress, throughput, label quality and agreement, with CSVs.
+"""The lead's dashboard tab: progress, throughput, label quality, agreement, effort and models, with CSVs.
 
 ``build_dashboard(store)`` is called by the app inside ``with gr.Tab("Dashboard"):``. It adds
 the components and three callbacks, each of which first checks, on the server, that the
@@ -8,7 +8,7 @@ tab from other roles is a convenience, not the protection. Figures come from
 
 - :func:`dashboard_outputs` (API ``dashboard_refresh``: the tab selected, Refresh): reads the
   report, shows the totals and the tables, writes the CSVs;
-- :func:`dashboard_charts` (chained right after it): draws the three charts from that same
+- :func:`dashboard_charts` (chained right after it): draws the five charts from that same
   report, so the numbers are on screen before the pictures are drawn;
 - :func:`dashboard_page` (the video filter or the page changed): the per-video tables again
   from that report, without reading the store.
@@ -51,9 +51,15 @@ SHOWN: dict[str, tuple[str, list[str]]] = {
     "quality_by_resident": ("quality_by_resident", []),
     "agreement_by_pair": ("agreement_by_pair", []),
     "agreement_by_video": ("agreement_by_video", []),
+    "effort_by_proposer": ("effort_by_proposer", []),
+    "effort_by_resident": ("effort_by_resident", []),
+    "effort_by_video": ("effort_by_video", []),
+    "effort_by_model": ("effort_by_model", []),
+    "models": ("models", []),
 }
 PER_VIDEO = ("videos", "quality_by_video", "agreement_by_video")  # filtered and paged
 FILTERED_ON = ("video", "stratum", "split", "assigned")
+CHARTS = ("progress", "throughput", "corrections", "effort", "models")  # images, in output order
 
 
 def totals_markdown(report: dict[str, Any]) -> str:
@@ -63,6 +69,14 @@ def totals_markdown(report: dict[str, Any]) -> str:
         f"{t['labels']} labels: {t['to_do']} to do ({t['corrected']} corrected, not yet accepted), "
         f"{t['accepted']} accepted, {t['rejected']} rejected, {t['absent']} absent"
     ]
+    e = (report.get("effort") or {}).get("overall")
+    if e:
+        e = e[0]
+        lines.append(
+            f"**Effort** ({e['accepted']} accepted labels, {e['frames_done']} finished frames): "
+            f"{e['edits_per_label']} edits per accepted label, {e['active_s_per_frame']} active s per finished frame, "
+            f"{e['unmodified_pct'] if e['unmodified_pct'] is not None else '-'}% of proposals accepted unmodified"
+        )
     q = report["quality"]["overall"]
     if q:
         q = q[0]
@@ -188,12 +202,12 @@ def dashboard_outputs(store: Store, request: Any, filter_text: str = "", page: A
 
 
 def dashboard_charts(store: Store, request: Any) -> tuple:
-    """The progress, throughput and corrections charts of the report the tables show."""
+    """The charts (:data:`CHARTS`: progress, throughput, corrections, effort, models) of the report the tables show."""
     from labeltool.review.charts import figure_to_png, report_figures
 
     _lead(store, request)
     figures = report_figures(_report_for(store, request))
-    return tuple(_png_to_rgb(figure_to_png(figures[name])) for name in ("progress", "throughput", "corrections"))
+    return tuple(_png_to_rgb(figure_to_png(figures[name])) for name in CHARTS)
 
 
 def dashboard_page(store: Store, request: Any, filter_text: str = "", page: Any = 1) -> tuple:
@@ -242,6 +256,17 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
         with gr.Tab("Agreement"):
             table("agreement_by_pair", "Inter-annotator agreement by pair")
             table("agreement_by_video", "Inter-annotator agreement by video")
+        with gr.Tab("Effort"):
+            effort_img = gr.Image(label="Effort per proposer (scratch: drawn without a proposal)", interactive=False,
+                                  elem_id="dashboard-effort-chart")
+            table("effort_by_proposer", "Effort by proposer")
+            table("effort_by_resident", "Effort by resident")
+            table("effort_by_video", "Effort by video")
+        with gr.Tab("Models"):
+            models_img = gr.Image(label="Models: held-out score and the work their proposals left", interactive=False,
+                                  elem_id="dashboard-models-chart")
+            table("models", "Registered models (labeltool train)")
+            table("effort_by_model", "Effort by model")
         with gr.Tab("Gold", id="dashboard-gold-tab") as gold_tab:  # residents scored against gold frames
             build_gold_section(store, [gold_tab.select, refresh.click])
     with gr.Accordion("All tables as CSV", open=False):
@@ -259,6 +284,7 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
 
     triggers = [refresh.click] + ([tab.select] if tab is not None else [])
     gr.on(triggers, refresh_dashboard, inputs=[video_filter, page], outputs=outputs, api_name=API_NAME).then(
-        charts, inputs=None, outputs=[progress_img, throughput_img, corrections_img], api_name="dashboard_charts")
+        charts, inputs=None, outputs=[progress_img, throughput_img, corrections_img, effort_img, models_img],
+        api_name="dashboard_charts")
     gr.on([video_filter.submit, page.change], repage, inputs=[video_filter, page],
           outputs=[pager, *(tables[n] for n in PER_VIDEO)], api_name="dashboard_page")

@@ -5,8 +5,10 @@ import pytest
 from starlette.requests import Request
 
 from labeltool.curate.login import login
+from labeltool.review import TABLES
 from labeltool.ui.auth import SESSION_COOKIE
 from labeltool.ui.dashboard import (
+    CHARTS,
     PAGE_ROWS,
     SHOWN,
     build_dashboard,
@@ -35,8 +37,9 @@ def test_lead_sees_the_hand_computed_figures(review_store):
                              "(1 corrected, not yet accepted), 2 accepted, 1 rejected, 1 absent")
     assert "mean IoU 0.5786, median IoU 0.6571, mean tip displacement 2.667 px, unchanged 25.0%" in totals
     assert "(lane 0 vs lane 1, 2 labels): mean IoU 0.875, mean tip distance 0.5 px" in totals
-    progress_png, throughput_png, corrections_png = dashboard_charts(review_store, request)  # the same report
-    for png in (progress_png, throughput_png, corrections_png):
+    charts = dashboard_charts(review_store, request)  # the same report
+    assert len(charts) == len(CHARTS)
+    for png in charts:
         assert png.ndim == 3 and png.shape[2] == 3 and png.shape[1] == 700
     tables = dict(zip(SHOWN, out[2:2 + len(SHOWN)]))
     videos = tables["videos"].set_index("video")
@@ -49,7 +52,7 @@ def test_lead_sees_the_hand_computed_figures(review_store):
     downloads = out[2 + len(SHOWN):-1]
     with open(downloads[0]) as fh:  # videos.csv
         assert fh.read().splitlines()[1].startswith("Suturing_B001,4,8,5,1,1,1,1,1,37.5,N/B/easy")
-    assert len(out[-1]) == 11
+    assert len(out[-1]) == len(TABLES)
 
 
 @pytest.mark.parametrize("user", ["ana", "ben"])
@@ -72,7 +75,7 @@ def test_builds_inside_a_tab_and_refreshes_on_select(review_store):
     assert {t[1] for t in fn.targets} == {"click", "select"}
     assert len(fn.outputs) == 2 + 2 * len(SHOWN) + 1
     (charts,) = [f for f in demo.fns.values() if f.api_name == "dashboard_charts"]
-    assert len(charts.outputs) == 3  # the three charts follow the tables
+    assert len(charts.outputs) == len(CHARTS) == 5  # the charts follow the tables
 
 
 def test_the_video_tables_are_filtered_and_paged(review_store):
