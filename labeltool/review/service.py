@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, NamedTuple
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -102,12 +102,24 @@ def _first_proposals(session: Session, rows: list[Any]) -> dict[int, dict[str, A
     return out
 
 
-def _effort_facts(session: Session, vname: dict[int, str],
+class _HumanRevision(NamedTuple):
+    label_id: int
+    version: int
+    user_id: int
+    action: str
+    created_at: datetime
+
+
+def _effort_facts(session: Session, vname: dict[int, str], user_ids: list[int],
                   name: Any) -> tuple[list[EffortLabel], list[EffortRevision]]:
-    """Every label a person changed, with its whole revision history (proposal payloads included)."""
-    human = list(session.execute(
-        select(Revision.label_id, Revision.version, Revision.user_id, Revision.action, Revision.created_at)
-        .where(Revision.user_id.is_not(None), Revision.action != "propose").order_by(Revision.id)))
+    """Every label a person changed, with its whole revision history (proposal payloads included).
+
+    People's revisions are read by person (the index on user_id, created_at), then put in the
+    order they were made, so the machine's ``propose`` revisions are read only for those labels."""
+    human = [r for _id, *r in sorted(session.execute(
+        select(Revision.id, Revision.label_id, Revision.version, Revision.user_id, Revision.action, Revision.created_at)
+        .where(Revision.user_id.in_(user_ids), Revision.action != "propose")).all())]
+    human = [_HumanRevision(*r) for r in human]
     ids = sorted({r.label_id for r in human})
     revisions = [EffortRevision(r.label_id, r.version, name(r.user_id), r.action, r.created_at) for r in human]
     labels = []
@@ -222,7 +234,7 @@ def load_facts(session: Session) -> dict[str, Any]:
             rle_b=record[r.id].rle, tip_a_xy=record[other.id].tip_xy, tip_b_xy=record[r.id].tip_xy,
             difficult=frame_difficult((record[other.id], record[r.id])),
         ))
-    effort_labels, effort_revisions = _effort_facts(session, vname, name)
+    effort_labels, effort_revisions = _effort_facts(session, vname, list(users), name)
     runs = {r.id: (r.proposer, dict(r.model_ids or {})) for r in session.scalars(select(Run).order_by(Run.id))}
     return {
         "effort_labels": effort_labels, "effort_revisions": effort_revisions, "runs": runs,
