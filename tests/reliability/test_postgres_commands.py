@@ -213,7 +213,7 @@ def _stable(value: Any) -> Any:
     """Drop what differs between two runs by design: times, paths, URLs, run durations."""
     volatile = {"generated_at", "created_at", "hour", "active_hours", "frames_per_hour", "out", "path", "store",
                 "db", "url", "started_at", "finished_at", "seconds", "elapsed_s", "date_created",
-                "batch", "timing_s"}
+                "batch", "timing_s", "active_s", "active_s_per_frame"}  # active_s: wall time between edits
     if isinstance(value, dict):
         return {k: _stable(v) for k, v in value.items() if k not in volatile}
     if isinstance(value, list):
