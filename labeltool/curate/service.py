@@ -8,13 +8,14 @@ no masks are decoded (or parsed) here, and nothing reads all videos' labels one 
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterator
+from collections.abc import Collection
 from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from labeltool.record import TOOLS, LabelStatus
+from labeltool.store.db import id_chunks as _chunks
 from labeltool.store.models import Frame, FrameSelection, GoldFrame, Label, Proposal
 
 
@@ -123,7 +124,3 @@ def newest_selection(session: Session, video_id: int) -> set[int]:
     return {int(fid) for fid in rows}
 
 
-def _chunks(ids: Collection[int], size: int = 500) -> Iterator[list[int]]:
-    ids = sorted(ids)
-    for i in range(0, len(ids), size):
-        yield ids[i:i + size]

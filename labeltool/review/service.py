@@ -11,7 +11,7 @@ per-label ``corrections`` / ``agreements`` rows behind them.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from datetime import UTC, datetime
 from typing import Any, NamedTuple
 
@@ -48,6 +48,7 @@ from labeltool.review.quality import (
     summarise,
 )
 from labeltool.store import Store
+from labeltool.store.db import id_chunks as _chunks
 from labeltool.store.labels import record_from_row
 from labeltool.store.models import (
     Assignment,
@@ -64,12 +65,8 @@ from labeltool.store.models import (
 from labeltool.store.models_registry import list_models
 
 UNSAMPLED = "unsampled"
-CHUNK = 500
 
 
-def _chunks(ids: list[int]) -> Iterator[list[int]]:
-    for i in range(0, len(ids), CHUNK):
-        yield ids[i:i + CHUNK]
 
 
 def _strata(session: Session) -> dict[int, tuple[str, str | None]]:

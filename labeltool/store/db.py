@@ -9,7 +9,7 @@ code on a server. Nothing outside this package opens the database.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
@@ -31,6 +31,13 @@ RUN_OPEN_LOCK = 7860002   # proposer workers opening the same run at once share 
 
 class StoreError(RuntimeError):
     """A problem with the store that the user can fix; the message names the fix."""
+
+
+def id_chunks(ids: Collection[int], size: int = 500) -> Iterator[list[int]]:
+    """``ids`` sorted, in lists of at most ``size``: the bound parameters one ``IN (...)`` may carry."""
+    ordered = sorted(ids)
+    for i in range(0, len(ordered), size):
+        yield ordered[i:i + size]
 
 
 def migrations_dir() -> Path:

@@ -22,7 +22,7 @@ from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from labeltool.record import DIFFICULT, TOOLS, LabelRecord, LabelStatus
-from labeltool.store.db import StoreError
+from labeltool.store.db import StoreError, id_chunks as _chunks
 from labeltool.store.models import Frame, Label, Proposal, Revision, User, Video, utcnow
 from labeltool.store.users import user_name
 
@@ -202,9 +202,6 @@ def _frame_sizes(session: Session, frame_ids: list[int]) -> dict[int, tuple[int,
     return out
 
 
-def _chunks(ids: list[int], size: int = 500) -> Iterable[list[int]]:
-    for i in range(0, len(ids), size):
-        yield ids[i:i + size]
 
 
 def apply_proposal(
