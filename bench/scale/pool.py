@@ -48,7 +48,7 @@ def source_key(*paths: Path) -> str:
 class FramePool:
     """``P`` stored frames and what labels are made of; index ``p`` in ``0..P-1``."""
 
-    jpegs: list[bytes]          # as ingest stores them (q95)
+    jpegs: list[bytes]          # as ingest stores them (images.STORED_JPEG_QUALITY, q90)
     masks: np.ndarray           # (P, 2, H, W) bool, tool 0 left, 1 right
     tip_xy: np.ndarray          # (P, 2, 2) px
     visible: np.ndarray         # (P, 2) bool
