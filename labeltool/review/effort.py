@@ -123,8 +123,12 @@ def active_seconds(revisions: Iterable[RevisionFact], *, max_gap_s: float = MAX_
 
 
 def label_rows(labels: Iterable[LabelFact], revisions: Iterable[RevisionFact],
-               origin_of: Callable[[Mapping[str, Any] | None], Origin]) -> list[dict]:
-    """One row per label a person touched: origin, actions, edits, seconds, acceptance, correction."""
+               origin_of: Callable[[Mapping[str, Any] | None], Origin],
+               iou_of: Callable[[LabelFact, Mapping[str, Any]], float] | None = None) -> list[dict]:
+    """One row per label a person touched: origin, actions, edits, seconds, acceptance, correction.
+
+    ``iou_of(label, proposal)`` gives the correction IoU when it is known already (the report's
+    memo); by default it is computed from the proposal's and the label's RLEs."""
     revisions = list(revisions)
     by_label: dict[int, list[RevisionFact]] = {}
     for rev in revisions:
@@ -146,7 +150,7 @@ def label_rows(labels: Iterable[LabelFact], revisions: Iterable[RevisionFact],
         accepted = lab.status in LabelStatus.EXPORTABLE
         iou = tip = None
         if accepted and proposal is not None:
-            iou = rle_iou(proposal["rle"], lab.rle)
+            iou = iou_of(lab, proposal) if iou_of is not None else rle_iou(proposal["rle"], lab.rle)
             p_tip = proposal.get("tip_xy")
             if p_tip is not None and lab.tip_xy is not None:
                 tip = math.hypot(p_tip[0] - lab.tip_xy[0], p_tip[1] - lab.tip_xy[1])

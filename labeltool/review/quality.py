@@ -41,10 +41,11 @@ class CorrectionFact:
     frame_index: int
     tool: str
     status: str
-    proposal_rle: RLE
+    proposal_rle: RLE | None
     proposal_tip_xy: tuple[float, float] | None
-    human_rle: RLE
+    human_rle: RLE | None
     human_tip_xy: tuple[float, float] | None
+    iou: float | None = None  # known already (the report's memo): the RLEs are not needed
 
 
 @dataclass(frozen=True)
@@ -55,11 +56,12 @@ class AgreementFact:
     tool: str
     user_a: str
     user_b: str
-    rle_a: RLE
-    rle_b: RLE
+    rle_a: RLE | None
+    rle_b: RLE | None
     tip_a_xy: tuple[float, float] | None
     tip_b_xy: tuple[float, float] | None
     difficult: bool = False  # either lane flags the frame difficult
+    iou: float | None = None  # known already (the report's memo): the RLEs are not needed
 
 
 def tip_distance_px(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float | None:
@@ -78,7 +80,7 @@ def corrections_to_rows(facts: Iterable[CorrectionFact]) -> list[dict]:
     for f in facts:
         if f.status not in COMPARED:
             continue
-        iou = rle_iou(f.proposal_rle, f.human_rle)
+        iou = f.iou if f.iou is not None else rle_iou(f.proposal_rle, f.human_rle)
         tip = tip_distance_px(f.proposal_tip_xy, f.human_tip_xy)
         rows.append({
             "video": f.video, "stratum": f.stratum, "proposer": f.proposer, "resident": f.resident,
@@ -95,7 +97,8 @@ def agreements_to_rows(facts: Iterable[AgreementFact], *, include_difficult: boo
         {
             "video": f.video, "frame_id": f.frame_id, "frame": f.frame_index, "tool": f.tool,
             "pair": " / ".join(sorted((f.user_a, f.user_b))),
-            "iou": _r(rle_iou(f.rle_a, f.rle_b), 6), "tip_px": _r(tip_distance_px(f.tip_a_xy, f.tip_b_xy), 6),
+            "iou": _r(f.iou if f.iou is not None else rle_iou(f.rle_a, f.rle_b), 6),
+            "tip_px": _r(tip_distance_px(f.tip_a_xy, f.tip_b_xy), 6),
             "difficult": f.difficult,
         }
         for f in facts

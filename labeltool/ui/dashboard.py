@@ -7,11 +7,15 @@ tab from other roles is a convenience, not the protection. Figures come from
 :func:`labeltool.review.build_report`, the same report as ``labeltool progress --json``:
 
 - :func:`dashboard_outputs` (API ``dashboard_refresh``: the tab selected, Refresh): reads the
-  report, shows the totals and the tables, writes the CSVs;
+  report, shows the totals and the tables (the IoUs of labels that did not change since the
+  last refresh come from the store's :class:`~labeltool.review.memo.IouMemo`, kept here);
 - :func:`dashboard_charts` (chained right after it): draws the five charts from that same
   report, so the numbers are on screen before the pictures are drawn;
 - :func:`dashboard_page` (the video filter or the page changed): the per-video tables again
-  from that report, without reading the store.
+  from that report, without reading the store;
+- :func:`dashboard_csv` (API ``dashboard_csv``: *Write the CSV files*): every table of the report
+  shown, all rows, written when the lead asks for them (not on every refresh); the per-table
+  download buttons appear then.
 
 Tables that grow with the data are filtered and paged (:data:`PAGE_ROWS` rows a page): the
 videos and the per-video quality and agreement tables by a text filter (name, stratum,
@@ -23,11 +27,13 @@ import shutil
 import tempfile
 import threading
 import time
+import weakref
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
 from labeltool.review import build_report, report_table, save_report_csv
+from labeltool.review.memo import IouMemo
 from labeltool.store import Store
 from labeltool.ui.gold_view import build_gold_section
 
@@ -158,6 +164,17 @@ class _Reports:
 
 
 _REPORTS = _Reports()
+_MEMOS: weakref.WeakKeyDictionary[Store, IouMemo] = weakref.WeakKeyDictionary()  # per store, for the server's life
+_MEMOS_LOCK = threading.Lock()
+
+
+def report_memo(store: Store) -> IouMemo:
+    """The IoU memo of ``store`` (one per store object, made on first use)."""
+    with _MEMOS_LOCK:
+        memo = _MEMOS.get(store)
+        if memo is None:
+            memo = _MEMOS[store] = IouMemo()
+        return memo
 
 
 def _key(request: Any) -> str:
@@ -173,7 +190,7 @@ def _lead(store: Store, request: Any) -> None:
 def _report_for(store: Store, request: Any) -> dict[str, Any]:
     report = _REPORTS.get(_key(request))
     if report is None:
-        report = build_report(store)
+        report = build_report(store, memo=report_memo(store))
         _REPORTS.put(_key(request), report)
     return report
 
@@ -188,17 +205,24 @@ def _per_video(report: dict[str, Any], filter_text: str, page: Any) -> tuple:
 
 
 def dashboard_outputs(store: Store, request: Any, filter_text: str = "", page: Any = 1) -> tuple:
-    """Totals, tables and CSVs for a lead's request (raises ``gr.Error`` for anyone else)."""
+    """Totals and tables for a lead's request (raises ``gr.Error`` for anyone else); the CSVs
+    are written when asked for (:func:`dashboard_csv`)."""
     _lead(store, request)
-    report = build_report(store)
+    report = build_report(store, memo=report_memo(store))
     _REPORTS.put(_key(request), report)
-    paths = {p.stem: str(p) for p in save_report_csv(report, _csv_dir())}
     shown, lines = {}, {}
     for name, (_table, cols) in SHOWN.items():
         rows, lines[name] = shown_rows(report, name, filter_text=filter_text, page=page)
         shown[name] = _frame(rows, cols)
-    downloads = [paths[name] for name in SHOWN]
-    return (totals_markdown(report), f"Videos: {lines['videos']}", *shown.values(), *downloads, list(paths.values()))
+    return (totals_markdown(report), f"Videos: {lines['videos']}", *shown.values())
+
+
+def dashboard_csv(store: Store, request: Any) -> tuple[dict[str, str], list[str]]:
+    """Every table of the report the lead is shown as a CSV with all its rows: ``(shown table ->
+    path, every path)`` (raises ``gr.Error`` for anyone but a lead)."""
+    _lead(store, request)
+    paths = {p.stem: str(p) for p in save_report_csv(_report_for(store, request), _csv_dir())}
+    return {name: paths[name] for name in SHOWN}, list(paths.values())
 
 
 def dashboard_charts(store: Store, request: Any) -> tuple:
@@ -238,7 +262,7 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
     def table(name: str, label: str) -> None:
         tables[name] = gr.Dataframe(label=label, interactive=False, wrap=True, elem_id=f"dashboard-{name}",
                                     max_height=520)
-        buttons[name] = gr.DownloadButton(f"{name}.csv", size="sm", elem_id=f"dashboard-{name}-csv")
+        buttons[name] = gr.DownloadButton(f"{name}.csv", size="sm", elem_id=f"dashboard-{name}-csv", visible=False)
 
     with gr.Tabs():
         with gr.Tab("Progress"):
@@ -270,11 +294,14 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
         with gr.Tab("Gold", id="dashboard-gold-tab") as gold_tab:  # residents scored against gold frames
             build_gold_section(store, [gold_tab.select, refresh.click])
     with gr.Accordion("All tables as CSV", open=False):
+        write_csv = gr.Button("Write the CSV files", size="sm", elem_id="dashboard-csv-write")
         all_csv = gr.File(label="All tables (CSV)", file_count="multiple", interactive=False, elem_id="dashboard-all-csv")
-    outputs = [totals, pager, *(tables[n] for n in SHOWN), *(buttons[n] for n in SHOWN), all_csv]
+    files = [*(buttons[n] for n in SHOWN), all_csv]
+    outputs = [totals, pager, *(tables[n] for n in SHOWN), *files]
 
     def refresh_dashboard(filter_text: str, page_no: Any, request: gr.Request):  # Gradio passes the request
-        return dashboard_outputs(store, request, filter_text, page_no)
+        hide = (*(gr.update(visible=False) for _n in SHOWN), None)  # CSVs of an older report: written again on ask
+        return (*dashboard_outputs(store, request, filter_text, page_no), *hide)
 
     def charts(request: gr.Request):
         return dashboard_charts(store, request)
@@ -282,9 +309,14 @@ def build_dashboard(store: Store, *, tab: Any = None) -> None:
     def repage(filter_text: str, page_no: Any, request: gr.Request):
         return dashboard_page(store, request, filter_text, page_no)
 
+    def csv_files(request: gr.Request):
+        shown, every = dashboard_csv(store, request)
+        return (*(gr.update(value=shown[n], visible=True) for n in SHOWN), every)
+
     triggers = [refresh.click] + ([tab.select] if tab is not None else [])
     gr.on(triggers, refresh_dashboard, inputs=[video_filter, page], outputs=outputs, api_name=API_NAME).then(
         charts, inputs=None, outputs=[progress_img, throughput_img, corrections_img, effort_img, models_img],
         api_name="dashboard_charts")
     gr.on([video_filter.submit, page.change], repage, inputs=[video_filter, page],
           outputs=[pager, *(tables[n] for n in PER_VIDEO)], api_name="dashboard_page")
+    write_csv.click(csv_files, inputs=None, outputs=files, api_name="dashboard_csv")

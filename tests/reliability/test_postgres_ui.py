@@ -57,7 +57,7 @@ def correction_session(store: Store) -> dict:
     final = stored_label(store, vid, 9, "right")
     assert (final.version, final.status.value, final.author) == (before.version + 3, "accepted", "eve")
 
-    outputs = dashboard_outputs(store, leo)  # (totals, the page line, 9 tables, 9 CSVs, all CSVs)
+    outputs = dashboard_outputs(store, leo)  # (totals, the page line, the tables)
     tables = [t.drop(columns=[c for c in t.columns if c in VOLATILE]).to_dict("records") for t in outputs[2:11]]
     return {"statuses": [html.unescape(s.status) for s in (tip, conflict, undo, accepted)],
             "dashboard": outputs[0], "tables": tables}

@@ -13,6 +13,7 @@ from labeltool.ui.dashboard import (
     SHOWN,
     build_dashboard,
     dashboard_charts,
+    dashboard_csv,
     dashboard_outputs,
     dashboard_page,
     shown_rows,
@@ -49,10 +50,11 @@ def test_lead_sees_the_hand_computed_figures(review_store):
     assert residents.loc["ana", "frames_per_hour"] == 1.5 and residents.loc["ben", "to_do"] == 14
     assert tables["quality_by_proposer"].set_index("proposer").loc["florence-sam2", "mean_tip_px"] == 5.0
     assert tables["agreement_by_pair"].iloc[0]["mean_iou"] == 0.875
-    downloads = out[2 + len(SHOWN):-1]
-    with open(downloads[0]) as fh:  # videos.csv
+    assert len(out) == 2 + len(SHOWN)  # no CSV is written on a refresh
+    downloads, every = dashboard_csv(review_store, request)  # written when asked for, from the report shown
+    with open(downloads["videos"]) as fh:
         assert fh.read().splitlines()[1].startswith("Suturing_B001,4,8,5,1,1,1,1,1,37.5,N/B/easy")
-    assert len(out[-1]) == len(TABLES)
+    assert list(downloads) == list(SHOWN) and len(every) == len(TABLES)
 
 
 @pytest.mark.parametrize("user", ["ana", "ben"])
@@ -73,7 +75,9 @@ def test_builds_inside_a_tab_and_refreshes_on_select(review_store):
             build_dashboard(review_store)
     (fn,) = [f for f in demo.fns.values() if f.api_name == "dashboard_refresh"]
     assert {t[1] for t in fn.targets} == {"click", "select"}
-    assert len(fn.outputs) == 2 + 2 * len(SHOWN) + 1
+    assert len(fn.outputs) == 2 + 2 * len(SHOWN) + 1  # totals, pager, tables; the CSV buttons hidden again
+    (csv,) = [f for f in demo.fns.values() if f.api_name == "dashboard_csv"]
+    assert len(csv.outputs) == len(SHOWN) + 1
     (charts,) = [f for f in demo.fns.values() if f.api_name == "dashboard_charts"]
     assert len(charts.outputs) == len(CHARTS) == 5  # the charts follow the tables
 

@@ -132,6 +132,9 @@ def test_lead_sees_the_hand_computed_dashboard(page_for, tmp_path):
     width = page.eval_on_selector("#dashboard-progress-chart img", "img => img.naturalWidth")
     assert width == 700  # the rendered matplotlib chart
     shot(page, "dashboard_lead_progress")
+    page.get_by_text("All tables as CSV").click()
+    page.click("#dashboard-csv-write")  # the CSVs are written when asked for, then the buttons appear
+    page.wait_for_selector("#dashboard-videos-csv", state="visible", timeout=60_000)
     with page.expect_download() as info:
         page.click("#dashboard-videos-csv")
     csv_path = tmp_path / "videos.csv"
