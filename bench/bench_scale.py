@@ -183,6 +183,8 @@ def markdown(results: dict[str, list[dict]]) -> str:
 
 def targets(results: dict[str, list[dict]]) -> list[tuple[str, str, str, str]]:
     """``(target, engine, figure at the largest size, met?)`` of each target of the issue."""
+    from bench.scale.ops import COLD_REFRESH, WARM_REFRESH
+
     rows: list[tuple[str, str, str, str]] = []
 
     def add(target: str, engine: str, figure: str, ok: bool | None) -> None:
@@ -193,10 +195,11 @@ def targets(results: dict[str, list[dict]]) -> list[tuple[str, str, str, str]]:
             continue
         last = runs[-1]
         sec = lambda name, last=last: (_op(last, name) or {}).get("seconds")  # noqa: E731
-        refresh, charts = sec("dashboard refresh (totals, tables, CSVs)"), sec("dashboard charts (right after)")
+        refresh, charts = sec(COLD_REFRESH), sec("dashboard charts (right after)")
+        warm = sec(WARM_REFRESH)
         if refresh is not None:
             add("dashboard refresh ≤ 1 s (tables; charts follow)", engine,
-                f"{_fmt_s(refresh)} (+ charts {_fmt_s(charts or 0)})", refresh <= 1.0)
+                f"cold {_fmt_s(refresh)}, warm {_fmt_s(warm or 0)} (+ charts {_fmt_s(charts or 0)})", refresh <= 1.0)
         for name, limit, label in (("UI next frame p95", 0.030, "next-frame handler p95 ≤ 30 ms"),
                                    ("progress --json", 2.0, "progress --json ≤ 2 s"), ("sample", 5.0, "sample ≤ 5 s")):
             if sec(name) is not None:

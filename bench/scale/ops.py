@@ -4,11 +4,12 @@ Every operation is what a user runs or waits for, called in this process the way
 the UI calls it: ``labeltool ingest`` (:func:`labeltool.ingest.ingest_path`) of new Knot-Tying
 videos, ``propose --proposer classical`` (the store's run resumed: only the new frames),
 ``sample`` and ``assign`` (a new batch), ``progress --json`` (the CLI), the dashboard refresh
-(the lead's callback), a resident's page (open, queue, next frame, save: the UI handlers with
-a real session cookie), ``export yolo|coco`` of every label (``--include-proposed``, labels
-only) and ``evaluate`` of the accepted labels with depth from the cache. Peak memory is the
-process's peak resident set during the call (Linux ``VmHWM``, reset before it) less what it
-held before.
+(the lead's callback: cold, the first after the server started, and warm, the next one, whose
+unchanged labels' IoUs come from the memo; the CSV files when the lead asks for them), a
+resident's page (open, queue, next frame, save: the UI handlers with a real session cookie),
+``export yolo|coco`` of every label (``--include-proposed``, labels only) and ``evaluate`` of
+the accepted labels with depth from the cache. Peak memory is the process's peak resident set
+during the call (Linux ``VmHWM``, reset before it) less what it held before.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from typing import Any
 from bench.common import percentile
 from bench.scale.builder import PASSWORD, ScaleSpec
 
+COLD_REFRESH = "dashboard refresh, cold (totals, tables)"
+WARM_REFRESH = "dashboard refresh, warm (the memo of the last one)"
 INGEST_SECONDS = 4.0   # each new Knot-Tying video: 120 source frames (60 stored)
 HANDLER_CALLS = 30
 
@@ -141,11 +144,18 @@ def lead_ops(store, url: str) -> list[Measured]:
     from click.testing import CliRunner
 
     from labeltool.cli import cli
-    from labeltool.ui.dashboard import dashboard_charts, dashboard_outputs
+    from labeltool.ui.dashboard import dashboard_charts, dashboard_csv, dashboard_outputs, forget_report_memo
 
     req = request_for(store, "lead")
-    out = [repeated("dashboard refresh (totals, tables, CSVs)", lambda: dashboard_outputs(store, req)),
-           repeated("dashboard charts (right after)", lambda: dashboard_charts(store, req))]
+
+    def cold() -> Any:  # the first refresh after the server started: no IoU known yet
+        forget_report_memo(store)
+        return dashboard_outputs(store, req)
+
+    out = [repeated(COLD_REFRESH, cold),
+           repeated(WARM_REFRESH, lambda: dashboard_outputs(store, req)),
+           repeated("dashboard charts (right after)", lambda: dashboard_charts(store, req)),
+           repeated("dashboard CSV files (when asked for)", lambda: dashboard_csv(store, req))]
 
     def progress() -> int:
         result = CliRunner().invoke(cli, ["--db", url, "progress", "--json"], catch_exceptions=False)

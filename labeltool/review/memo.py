@@ -15,6 +15,9 @@ dashboard) keeps one per store, so a second report computes only the pairs whose
 changed; after each report the pairs it did not use are dropped (:meth:`IouMemo.keep_only`),
 so the memo never holds more than one report's pairs. ``labeltool progress`` builds a fresh
 one (a cold report).
+
+It also keeps what the report reads of each proposal payload besides its mask (run, source,
+model, tip: :meth:`IouMemo.proposal`), by proposal key: payloads never change either.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ class IouMemo:
 
     def __init__(self) -> None:
         self._ious: dict[PairKey, float] = {}
+        self._proposals: dict[ProposalKey, dict] = {}
         self._lock = threading.Lock()
         self.computed = 0  # pairs computed over this memo's life (what a warm report saved shows here)
 
@@ -55,11 +59,25 @@ class IouMemo:
         with self._lock:
             return self._ious[pair]
 
-    def keep_only(self, pairs: Iterable[PairKey]) -> None:
-        """Drop every pair but these (the ones the last report used)."""
-        keep = set(pairs)
+    def keep_only(self, pairs: Iterable[PairKey], proposals: Iterable[ProposalKey] = ()) -> None:
+        """Drop every pair and proposal but these (the ones the last report used)."""
+        keep, keep_p = set(pairs), set(proposals)
         with self._lock:
             self._ious = {p: v for p, v in self._ious.items() if p in keep}
+            self._proposals = {k: v for k, v in self._proposals.items() if k in keep_p}
+
+    def proposals_missing(self, keys: Iterable[ProposalKey]) -> list[ProposalKey]:
+        with self._lock:
+            return [k for k in dict.fromkeys(keys) if k not in self._proposals]
+
+    def put_proposals(self, found: Mapping[ProposalKey, dict]) -> None:
+        with self._lock:
+            self._proposals.update(found)
+
+    def proposal(self, key: ProposalKey) -> dict:
+        """What the report reads of a proposal payload besides its mask (see the module docstring)."""
+        with self._lock:
+            return self._proposals[key]
 
     def snapshot(self) -> Mapping[PairKey, float]:
         with self._lock:

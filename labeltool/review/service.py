@@ -103,17 +103,23 @@ def _proposal(key: tuple[str, int], run_id: Any, source: Any, model_id: Any, tip
             "flags": {"model_id": model_id} if model_id is not None else {}}
 
 
-def _propose_revisions(session: Session, label_ids: Iterable[int]) -> list[tuple[int, int, Any, dict[str, Any]]]:
+def _propose_revisions(session: Session, label_ids: Iterable[int],
+                       memo: IouMemo) -> list[tuple[int, int, Any, dict[str, Any]]]:
     """``(label_id, version, created_at, proposal)`` of the labels' ``propose`` revisions, oldest
-    first (the payload's mask is not read: it is named by its revision id)."""
-    out = []
+    first. The payload's mask is not read (it is named by its revision id), and its other facts
+    only where the memo lacks them (revisions never change)."""
+    rows = []
     for chunk in _chunks(set(label_ids)):
-        q = (select(Revision.id, Revision.label_id, Revision.version, Revision.created_at,
-                    *_payload_facts(Revision.after))
-             .where(Revision.label_id.in_(chunk), Revision.action == "propose").order_by(Revision.id))
-        for rid, label_id, version, created, *facts in session.execute(q):
-            out.append((label_id, version, created, _proposal(("r", rid), *facts)))
-    return out
+        rows += session.execute(
+            select(Revision.id, Revision.label_id, Revision.version, Revision.created_at)
+            .where(Revision.label_id.in_(chunk), Revision.action == "propose").order_by(Revision.id)).all()
+    missing = memo.proposals_missing(("r", rid) for rid, *_ in rows)
+    found = {}
+    for chunk in _chunks([rid for _r, rid in missing]):
+        q = select(Revision.id, *_payload_facts(Revision.after)).where(Revision.id.in_(chunk))
+        found.update({("r", rid): _proposal(("r", rid), *facts) for rid, *facts in session.execute(q)})
+    memo.put_proposals(found)
+    return [(label_id, version, created, memo.proposal(("r", rid))) for rid, label_id, version, created in rows]
 
 
 def _first_proposals(session: Session, rows: list[_Light], propose: list[tuple]) -> dict[int, dict[str, Any]]:
@@ -186,15 +192,18 @@ def _human_revisions(session: Session, user_ids: list[int]) -> list[_HumanRevisi
 
 
 def _effort_facts(session: Session, vname: dict[int, str], human: list[_HumanRevision], name: Any,
-                  propose: list[tuple]) -> tuple[list[EffortLabel], list[EffortRevision], list[tuple]]:
+                  propose: list[tuple], known: dict[int, _Light]) -> tuple[list[EffortLabel], list[EffortRevision],
+                                                                      list[tuple]]:
     """Every label a person changed, with its whole revision history; and the (label, proposal)
-    pairs whose IoU the effort needs: accepted labels against the proposal worked from."""
+    pairs whose IoU the effort needs: accepted labels against the proposal worked from
+    (``known``: labels read already, by id; lanes 0 and 1)."""
     revisions = [EffortRevision(r.label_id, r.version, name(r.user_id), r.action, r.created_at) for r in human]
     ids = {r.label_id for r in human}
     revisions += [EffortRevision(label_id, version, None, "propose", created, proposal)
                   for label_id, version, created, proposal in propose if label_id in ids]
-    rows = sorted((r for chunk in _chunks(ids) for r in _light_labels(
-        session, Label.id.in_(chunk), Label.lane < GOLD_LANE_OFFSET)), key=lambda r: r.id)  # gold lanes: review.gold
+    rows = [known[i] for i in ids if i in known] + [r for chunk in _chunks(ids - set(known)) for r in _light_labels(
+        session, Label.id.in_(chunk), Label.lane < GOLD_LANE_OFFSET)]  # gold lanes are scored apart (review.gold)
+    rows.sort(key=lambda r: r.id)
     labels = [EffortLabel(r.id, vname[r.video_id], r.frame_id, int(r.frame_index), r.lane, r.tool, r.status, {},
                           r.tip_xy) for r in rows]
     by_label: dict[int, list[EffortRevision]] = {}
@@ -262,16 +271,17 @@ def load_facts(session: Session, memo: IouMemo | None = None) -> dict[str, Any]:
     stratum_of = {vname[v]: s for v, (s, _b) in strata.items()}
     compared = _light_labels(session, Label.status.in_(LabelStatus.values(COMPARED)), Label.lane.in_((0, 1)))
     curated = [r for r in compared if r.lane == 0]
-    propose = _propose_revisions(session, {r.id for r in curated} | {r.label_id for r in human})
+    propose = _propose_revisions(session, {r.id for r in curated} | {r.label_id for r in human}, memo)
     first = _first_proposals(session, curated, propose)
     lane0 = {(r.frame_id, r.tool): r for r in curated}
     twice = [(r, lane0[(r.frame_id, r.tool)]) for r in compared if r.lane == 1 and (r.frame_id, r.tool) in lane0
              and r.author_id is not None and lane0[(r.frame_id, r.tool)].author_id not in (None, r.author_id)]
-    effort_labels, effort_revisions, effort_pairs = _effort_facts(session, vname, human, name, propose)
+    effort_labels, effort_revisions, effort_pairs = _effort_facts(session, vname, human, name, propose,
+                                                                     {r.id: r for r in compared})
     pairs = ([(r.key, first[r.id]["key"]) for r in curated if r.id in first] + [(b.key, a.key) for b, a in twice]
              + [pair for _id, pair in effort_pairs])
     _fill(session, memo, pairs)
-    memo.keep_only(pairs)
+    memo.keep_only(pairs, [p["key"] for *_r, p in propose])
     proposers = dict(session.execute(select(Run.id, Run.proposer).order_by(Run.id)).all())
     corrections = []
     for r in curated:

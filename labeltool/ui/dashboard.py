@@ -168,6 +168,12 @@ _MEMOS: weakref.WeakKeyDictionary[Store, IouMemo] = weakref.WeakKeyDictionary() 
 _MEMOS_LOCK = threading.Lock()
 
 
+def forget_report_memo(store: Store) -> None:
+    """Drop ``store``'s memo: the next refresh is cold, as the first one after the server starts."""
+    with _MEMOS_LOCK:
+        _MEMOS.pop(store, None)
+
+
 def report_memo(store: Store) -> IouMemo:
     """The IoU memo of ``store`` (one per store object, made on first use)."""
     with _MEMOS_LOCK:
