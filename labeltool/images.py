@@ -31,21 +31,29 @@ def bgr_to_jpeg(bgr: np.ndarray, *, quality: int = STORED_JPEG_QUALITY) -> bytes
     return _encode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
 
 
+def _rgb_to_bgr(arr: np.ndarray) -> np.ndarray:
+    """The channels swapped by OpenCV (~0.2 ms for a 640×480 frame; a reversed numpy view made
+    contiguous costs ~5 ms), RGBA to BGRA; grey as it is."""
+    import cv2
+
+    arr = np.asarray(arr)
+    if arr.ndim == 3 and arr.shape[2] in (3, 4) and arr.dtype == np.uint8:
+        return cv2.cvtColor(np.ascontiguousarray(arr), cv2.COLOR_RGBA2BGRA if arr.shape[2] == 4 else cv2.COLOR_RGB2BGR)
+    if arr.ndim == 3 and arr.shape[2] == 4:
+        return arr[..., [2, 1, 0, 3]]
+    return arr[..., ::-1] if arr.ndim == 3 else arr
+
+
 def rgb_to_jpeg(rgb: np.ndarray, *, quality: int = SCREEN_JPEG_QUALITY) -> bytes:
     """JPEG bytes of an RGB image."""
-    return bgr_to_jpeg(np.asarray(rgb)[..., ::-1], quality=quality)
+    return bgr_to_jpeg(_rgb_to_bgr(rgb), quality=quality)
 
 
 def rgb_to_png(img: np.ndarray, *, compression: int = 1) -> bytes:
     """Lossless PNG bytes of an RGB, RGBA or grey image (compression 1: fast)."""
     import cv2
 
-    arr = np.asarray(img)
-    if arr.ndim == 3 and arr.shape[2] == 4:
-        arr = arr[..., [2, 1, 0, 3]]
-    elif arr.ndim == 3:
-        arr = arr[..., ::-1]
-    return _encode(".png", arr, [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
+    return _encode(".png", _rgb_to_bgr(img), [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
 
 
 def bytes_to_rgb(data: bytes) -> np.ndarray | None:
