@@ -44,7 +44,10 @@ async ([kind, arg, n, gap]) => {
       done = () => status() !== s0 && /saved \\(/.test(status());
     }
     while (!done()) {
-      if (performance.now() - t0 > 15000) throw new Error('timed out waiting for ' + kind + ' ' + i);
+      if (kind === 'key' && status() !== s0 && /first|last frame/.test(status()))
+        throw new Error('the page refused ' + kind + ' ' + i + ': ' + status());
+      if (performance.now() - t0 > 15000)
+        throw new Error('timed out waiting for ' + kind + ' ' + i + ' at frame ' + frameNo() + ': ' + status());
       await sleep(1);
     }
     out.push(performance.now() - t0);
@@ -123,6 +126,23 @@ def _direct(store) -> dict[str, list[float]]:
     return out
 
 
+STEPS = 5
+# The page's frame: (video id, frame index, frames in the video), from the timeline's data and the header.
+WHERE_JS = """
+() => {
+  const tl = document.querySelector('.lt-tl-data');
+  return [Number(tl.dataset.video), Number(document.querySelector('#lt-frameno').dataset.frame), Number(tl.dataset.n)];
+}
+"""
+
+
+def _settle(page) -> None:
+    """Wait until the page shows a loaded frame and its timeline (the page's state, not a sleep)."""
+    page.wait_for_function("() => { const img = document.querySelector('#lt-overview img');"
+                           " return img && img.complete && img.naturalWidth > 0"
+                           " && !!document.querySelector('.lt-tl-data')?.dataset.n; }", timeout=60_000)
+
+
 def _browser(store, *, user: str = "resident1", password: str = PASSWORD) -> dict[str, list[float]]:
     """Next-frame and save round trips measured in the page, for ``user`` (seconds)."""
     from playwright.sync_api import sync_playwright
@@ -137,10 +157,18 @@ def _browser(store, *, user: str = "resident1", password: str = PASSWORD) -> dic
         page.fill("#password", password)
         page.click("#login-submit")
         page.wait_for_selector("#lt-frameno", timeout=60_000)
-        page.wait_for_function("() => document.querySelector('#lt-overview img')?.complete")
+        _settle(page)
+        video, index, count = page.evaluate(WHERE_JS)
+        start = max(0, min(index, count - 1 - STEPS))  # room for five steps forward (a short clip opens near its end)
+        if count <= STEPS:
+            raise RuntimeError(f"video {video} has {count} frames; the next-frame measurement needs more than {STEPS}")
+        if start != index:  # the dashboard's deep link: that video at that frame
+            page.goto(f"{srv.url}/?video={video}&frame={start}")
+            page.wait_for_function(f"() => document.querySelector('#lt-frameno')?.dataset.frame === '{start}'",
+                                   timeout=60_000)
+            _settle(page)
         page.evaluate("() => document.querySelector('#lt-jump input').blur()")
-        time.sleep(1.0)
-        keys = ["n"] * 5 + ["p"] * 5
+        keys = ["n"] * STEPS + ["p"] * STEPS
         page.evaluate(MEASURE_JS, ["key", keys, 5, 150])  # warm-up
         nxt = page.evaluate(MEASURE_JS, ["key", keys, N_OPS, 150])
         save = page.evaluate(MEASURE_JS, ["save", ["a", "r"], N_OPS, 150])
