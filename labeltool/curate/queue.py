@@ -21,6 +21,7 @@ import threading
 from collections import OrderedDict
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 from sqlalchemy.orm import Session
@@ -62,9 +63,16 @@ class FrameItem:
     propagated: bool = False                # a still-proposed label of it came from a propagation
     newest: bool = False                    # selected by the newest sampling batch with frames of this video
 
-    @property
+    @cached_property  # an item never changes (a changed frame gets a new item): worked out once
     def done(self) -> bool:
         return frame_done(self.status)
+
+    @cached_property
+    def timeline_cell(self) -> Any:
+        """Its :class:`~labeltool.curate.timeline.Cell` without the gold mark (worked out once)."""
+        from labeltool.curate.timeline import item_to_cell
+
+        return item_to_cell(self)
 
 
 def frame_hardness(signals: Sequence[ProposalSignal], selection_difficulty: float | None = None) -> float:
@@ -191,16 +199,21 @@ class _Entry:
     proposals: int
     versions: dict[tuple[int, str], int]
     items: dict[int, FrameItem]
+    summary: tuple[int, int, Any] = (0, 0, None)  # service.label_version_summary the versions match
 
 
 class QueueCache:
     """:func:`frame_items` that re-reads only the frames whose labels changed since the last call.
 
     Per (video, lane) it keeps the items and the label versions they were computed from. Each
-    call reads the versions (no flags, no masks), the sampler's selections and, in lane 1+,
-    the number of proposals; frames whose labels have another version (anyone's change, a
-    proposer's) are recomputed, and a new selection or proposal recomputes the video. The
-    answer is always what :func:`frame_items` would give on the same snapshot.
+    call reads one aggregate of the versions (count, sum, newest ``updated_at``; versions only
+    grow), and when it moved, the versions of the labels saved since the newest one it knew;
+    if those account for the whole change of the sum (they do unless a writer's clock lagged),
+    only they are compared, else every version of the video is read again. It also reads the
+    sampler's selections and, in lane 1+, the number of proposals; frames whose labels have
+    another version (anyone's change, a proposer's) are recomputed, and a new selection or
+    proposal recomputes the video. The answer is always what :func:`frame_items` would give on
+    the same snapshot.
     """
 
     def __init__(self, size: int = 32) -> None:
@@ -210,21 +223,23 @@ class QueueCache:
 
     def items(self, session: Session, video_id: int, lane: int) -> list[FrameItem]:
         key = (int(video_id), int(lane))
-        versions = service.label_versions(session, video_id, lane)
         selected = service.selection_difficulty(session, video_id)
         newest = service.newest_selection(session, video_id)
         proposals = service.proposal_count(session, video_id) if lane > 0 else 0
         with self._lock:
             entry = self._entries.get(key)
+        summary = service.label_version_summary(session, video_id, lane)
+        versions, moved = _versions(session, video_id, lane, entry, summary)
         if entry is None or entry.selected != selected or entry.newest != newest or entry.proposals != proposals:
             frames = entry.frames if entry is not None else service.frame_indices(session, video_id)
             states = service.label_states(session, video_id, lane)
             props = service.proposal_signals(session, video_id) if lane > 0 else []
             entry = _Entry(frames, selected, newest, proposals, versions,
-                           {it.frame_id: it for it in _items(frames, selected, newest, states, props, lane)})
+                           {it.frame_id: it for it in _items(frames, selected, newest, states, props, lane)}, summary)
         else:
-            changed = sorted({f for (f, t), v in versions.items() if entry.versions.get((f, t)) != v}
-                             | {f for (f, t) in entry.versions if (f, t) not in versions})
+            if moved is None:  # every version was read again: compare them all
+                moved = {k for k, v in versions.items() if entry.versions.get(k) != v} | (entry.versions.keys() - versions)
+            changed = sorted({f for f, _t in moved})
             if changed:
                 index_of = dict(entry.frames)
                 part = [(f, index_of[f]) for f in changed if f in index_of]
@@ -232,13 +247,31 @@ class QueueCache:
                 props = service.proposal_signals(session, video_id, frame_ids=changed) if lane > 0 else []
                 items = dict(entry.items)
                 items.update((it.frame_id, it) for it in _items(part, selected, newest, states, props, lane))
-                entry = _Entry(entry.frames, selected, newest, proposals, versions, items)
+                entry = _Entry(entry.frames, selected, newest, proposals, versions, items, summary)
+            else:
+                entry = _Entry(entry.frames, selected, newest, proposals, versions, entry.items, summary)
         with self._lock:
             self._entries[key] = entry
             self._entries.move_to_end(key)
             while len(self._entries) > self.size:
                 self._entries.popitem(last=False)
         return [entry.items[f] for f, _index in entry.frames]
+
+
+def _versions(session: Session, video_id: int, lane: int, entry: _Entry | None,
+              summary: tuple[int, int, Any]) -> tuple[dict[tuple[int, str], int], set | None]:
+    """The video's label versions in ``lane`` and the (frame, tool) keys that moved (``None``:
+    every version was read again, compare them all); read in full only when the cached ones
+    cannot be brought up to date from the labels saved since (see :class:`QueueCache`)."""
+    if entry is None or entry.summary[2] is None or summary[0] != entry.summary[0]:
+        return service.label_versions(session, video_id, lane), None
+    if summary == entry.summary:
+        return entry.versions, set()
+    since = service.label_versions_since(session, video_id, lane, entry.summary[2])
+    if any(k not in entry.versions for k in since) or sum(v - entry.versions[k] for k, v in since.items()) != (
+            summary[1] - entry.summary[1]):
+        return service.label_versions(session, video_id, lane), None  # a change older than the newest seen
+    return {**entry.versions, **since}, {k for k, v in since.items() if entry.versions[k] != v}
 
 
 def queue_order(items: list[FrameItem]) -> list[FrameItem]:

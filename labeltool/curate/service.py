@@ -61,6 +61,26 @@ def label_versions(session: Session, video_id: int, lane: int) -> dict[tuple[int
     return {(int(fid), tool): int(v) for fid, tool, v in rows}
 
 
+def label_version_summary(session: Session, video_id: int, lane: int) -> tuple[int, int, Any]:
+    """``(labels, sum of their versions, newest updated_at)`` of the video's labels in ``lane``:
+    one aggregate row. Versions only grow, so a change of any label moves the sum."""
+    n, total, newest = session.execute(
+        select(func.count(), func.coalesce(func.sum(Label.version), 0), func.max(Label.updated_at))
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Frame.video_id == video_id, Label.lane == lane)).one()
+    return int(n), int(total), newest
+
+
+def label_versions_since(session: Session, video_id: int, lane: int, since: Any) -> dict[tuple[int, str], int]:
+    """:func:`label_versions` of the labels saved at or after ``since`` (``updated_at``)."""
+    rows = session.execute(
+        select(Label.frame_id, Label.tool, Label.version)
+        .join(Frame, Frame.id == Label.frame_id)
+        .where(Frame.video_id == video_id, Label.lane == lane, Label.updated_at >= since)
+    )
+    return {(int(fid), tool): int(v) for fid, tool, v in rows}
+
+
 def label_states(
     session: Session, video_id: int, lane: int, frame_ids: Collection[int] | None = None
 ) -> list[tuple[int, str, str, float | None, Any]]:

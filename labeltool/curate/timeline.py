@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 from labeltool.curate.queue import FrameItem
 from labeltool.record import TOOLS, frame_done
@@ -56,7 +57,7 @@ class Cell:
     shade: int
     marks: int
 
-    @property
+    @cached_property  # cells are immutable and shared by the items that hold them
     def code(self) -> str:
         return f"{self.left}{self.right}{self.shade}{self.marks:x}"
 
@@ -90,7 +91,7 @@ def timeline_cells(items: Sequence[FrameItem], *, gold: Iterable[int] = ()) -> l
     """The cells in frame order; ``gold`` holds the frame ids to mark gold (pass none to residents)."""
     gold_ids = set(gold)
     ordered = sorted(items, key=lambda it: it.index)
-    return [item_to_cell(it, gold=it.frame_id in gold_ids) for it in ordered]
+    return [item_to_cell(it, gold=True) if it.frame_id in gold_ids else it.timeline_cell for it in ordered]
 
 
 def encode(cells: Sequence[Cell]) -> str:
