@@ -112,3 +112,36 @@ def test_pick_list_finds_by_name_caps_the_list_and_keeps_the_open_video():
     kept = pick_list(items, "C00", limit=3, keep=200)  # the open video stays listed
     assert [it.video_id for it in kept] == [1, 3, 5, 200]
     assert pick_list(items, "Knot") == [] and pick_list(items, "B2", keep=4)[-1].video_id == 4
+
+
+def test_the_queue_cache_follows_saves_and_a_writer_whose_clock_lags(ui_store, users, videos):
+    """Saves are found from the labels saved since the newest one seen; a save stamped earlier
+    (another machine's clock) moves the version sum without showing up there: all are re-read."""
+    from datetime import timedelta
+
+    from sqlalchemy import func, select, update
+
+    from labeltool.curate.queue import QueueCache
+    from labeltool.store.models import Frame, Label
+
+    eve, vid = users["eve"], videos[C]
+    cache = QueueCache()
+
+    def agree() -> list[FrameItem]:
+        got = ui_store.read(lambda s: cache.items(s, vid, 0))
+        assert got == ui_store.read(lambda s: frame_items(s, vid, 0))
+        return got
+
+    agree()
+    view = actions.load_view(ui_store, eve, vid, 3)
+    actions.set_frame_status(ui_store, eve, vid, 3, view.versions, "accepted")
+    assert [it.done for it in agree() if it.index == 3] == [True]
+
+    def lagging(s) -> None:  # frame 5's left label changes, stamped an hour before the newest save
+        oldest = s.scalar(select(func.max(Label.updated_at))) - timedelta(hours=1)
+        fid = s.scalar(select(Frame.id).where(Frame.video_id == vid, Frame.index == 5))
+        s.execute(update(Label).where(Label.frame_id == fid, Label.tool == "left", Label.lane == 0)
+                  .values(status="rejected", version=Label.version + 1, updated_at=oldest))
+
+    ui_store.write(lagging)
+    assert [it.status["left"] for it in agree() if it.index == 5] == ["rejected"]
