@@ -11,6 +11,7 @@ per-label ``corrections`` / ``agreements`` rows behind them.
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Iterable
 from datetime import datetime
 from typing import Any, NamedTuple
@@ -167,7 +168,12 @@ def _fill(session: Session, memo: IouMemo, pairs: list[PairKey]) -> None:
     todo = memo.missing(pairs)
     if todo:
         rle = _masks(session, {k for pair in todo for k in pair})
-        memo.fill(todo, lambda pair: rle_iou(rle[pair[0]], rle[pair[1]]))
+        memo.fill(todo, lambda pair: _iou(rle[pair[0]], rle[pair[1]]))
+
+
+def _iou(a: dict[str, Any], b: dict[str, Any]) -> float:
+    """:func:`labeltool.masks.rle_iou`, with the same RLE (a proposal accepted as it was) known to be 1.0."""
+    return 1.0 if a["counts"] == b["counts"] and list(a["size"]) == list(b["size"]) else rle_iou(a, b)
 
 
 class _HumanRevision(NamedTuple):
@@ -317,5 +323,16 @@ def load_facts(session: Session, memo: IouMemo | None = None) -> dict[str, Any]:
 def build_report(store: Store, *, now: datetime | None = None, include_difficult: bool = False,
                  memo: IouMemo | None = None) -> dict[str, Any]:
     """Read the store and build the lead's report (``memo``: the IoUs of earlier reports of this
-    store, kept by a long-lived caller such as the dashboard; ``None``: a cold report)."""
-    return facts_to_report(store.read(lambda s: load_facts(s, memo)), now=now, include_difficult=include_difficult)
+    store, kept by a long-lived caller such as the dashboard; ``None``: a cold report).
+
+    The cyclic garbage collector is paused while it runs: the report makes ~10^6 small objects
+    and no cycles, and each collection it set off would walk the whole heap of the process
+    (measured at 39 videos: 15-20 % of the report's CPU time in a small process; the UI
+    server's heap is larger)."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return facts_to_report(store.read(lambda s: load_facts(s, memo)), now=now, include_difficult=include_difficult)
+    finally:
+        if paused:
+            gc.enable()
