@@ -3,9 +3,13 @@
 Per video, all or nothing: everything is checked and decoded first (outside any database
 transaction, so editors are never blocked by a long decode), then written in one
 transaction (multi-row inserts). A bad video is reported and skipped; the others continue.
-Each file is decoded once; its JPEG encoding and its SHA-256 (the content hash that makes
-ingest idempotent) run in other threads while it decodes, and a video found in the store by
-its hash stops decoding at once.
+
+Each file is decoded once, in the calling thread, and everything else overlaps the decoding
+(OpenCV, hashlib and the database drivers release the GIL): a *JPEG* thread encodes each
+frame as the next one decodes, a *side* thread hashes the file (SHA-256, the content hash
+that makes ingest idempotent) and parses its kinematics, and a *writer* thread inserts the
+previous video (its one transaction) while this one decodes. A video found in the store by
+its hash stops decoding at once; at most two decoded videos are held in memory.
 
 Kinematics alignment rule: JIGSAWS records one kinematics row per native video frame, so
 stored frame ``i`` (source frame ``s = i * step``) takes row ``s``. When the file has more
@@ -23,6 +27,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from labeltool.images import bgr_to_jpeg
@@ -101,6 +106,7 @@ ENCODE_AHEAD = 8  # decoded frames waiting for the JPEG encoder at most (bounded
 
 def prepare_video(
     source: VideoSource, options: IngestOptions, *, content_hash: str | Future[str],
+    kinematics: np.ndarray | Future[np.ndarray] | None = None,
     bar: tqdm | None = None, stored: Callable[[str], bool] | None = None,
 ) -> NewVideo:
     """Check and decode one video (no database access but ``stored``).
@@ -108,13 +114,26 @@ def prepare_video(
     Frames are decoded once, in this thread, and JPEG-encoded by a second one while the next
     frames decode (OpenCV releases the GIL in both). ``content_hash`` may be a future (the
     file hashed alongside): once it is known, ``stored(hash)`` says whether the video is in
-    the store already, and decoding stops with :class:`AlreadyStored`.
+    the store already, and decoding stops with :class:`AlreadyStored`. ``kinematics`` (of a
+    source with a kinematics file) may be given parsed or as a future; by default it is
+    parsed here. A bad kinematics file fails the video even when the video is stored already.
     """
     check_file_name(source.path)
     if source.meta_error:
         raise InputError(source.meta_error)
     info = probe(source.path)
-    kinematics = load_kinematics(source.kinematics_path) if source.kinematics_path else None
+    if source.kinematics_path is None:
+        kinematics = None
+    elif kinematics is None:
+        kinematics = load_kinematics(source.kinematics_path)
+
+    def already_stored(digest: str) -> AlreadyStored | None:
+        if stored is None or not stored(digest):
+            return None
+        if isinstance(kinematics, Future):
+            kinematics.result()  # its InputError first, as if it had been parsed before decoding
+        return AlreadyStored(digest)
+
     step = downsample_step(info.fps, options.fps)
     if bar is not None:
         bar.reset(total=info.frame_count or None)
@@ -133,8 +152,8 @@ def prepare_video(
         for src, bgr in iter_frames(source.path, size_wh=size_wh, step=step, on_frame=on_frame):
             if digest is None and content_hash.done():
                 digest = content_hash.result()
-                if stored is not None and stored(digest):
-                    raise AlreadyStored(digest)
+                if (found := already_stored(digest)) is not None:
+                    raise found
             pending.append((src, encoder.submit(bgr_to_jpeg, bgr)))
             while len(pending) > ENCODE_AHEAD or (pending and pending[0][1].done()):
                 src_done, job = pending.popleft()
@@ -142,8 +161,10 @@ def prepare_video(
         jpegs += [(src_done, job.result()) for src_done, job in pending]
     if digest is None:
         digest = content_hash.result()
-        if stored is not None and stored(digest):
-            raise AlreadyStored(digest)
+        if (found := already_stored(digest)) is not None:
+            raise found
+    if isinstance(kinematics, Future):
+        kinematics = kinematics.result()
     decodable = grabbed[0]
     if decodable == 0:
         raise InputError(f"{source.path}: the video has no decodable frames; re-export it or remove it from the folder")
@@ -184,6 +205,50 @@ def _drop_duplicate_names(sources: list[VideoSource], summary: IngestSummary) ->
     return [s for s in sources if len(by_name[s.name]) == 1]
 
 
+class _Writer:
+    """Inserts one video at a time in a thread of its own while the caller decodes the next.
+
+    :meth:`submit` waits for the video before (so at most two decoded videos are in memory)
+    and records its outcome in the summary; :meth:`stored` answers for the video being
+    written too, so a second copy of a file in the same folder is skipped as before.
+    """
+
+    def __init__(self, store: Store, summary: IngestSummary) -> None:
+        self.store, self.summary = store, summary
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-writer")
+        self._pending: tuple[NewVideo, Future[None]] | None = None
+
+    def stored(self, digest: str) -> bool:
+        if self._pending is not None and self._pending[0].content_hash == digest:
+            self.wait()
+        return self.store.read(lambda s: video_by_hash(s, digest)) is not None
+
+    def submit(self, new: NewVideo) -> None:
+        self.wait()
+        job = self._pool.submit(self.store.write, lambda s: insert_video(s, new))
+        self._pending = (new, job)
+
+    def wait(self) -> None:
+        if self._pending is None:
+            return
+        new, job = self._pending
+        self._pending = None
+        try:
+            job.result()
+        except (StoreError, OSError) as exc:
+            self.summary.failed[new.name] = str(exc)
+            return
+        if new.kinematics_note:
+            self.summary.warnings.append(f"{new.name}: {new.kinematics_note}")
+        self.summary.added.append(new.name)
+
+    def close(self) -> None:
+        try:
+            self.wait()
+        finally:
+            self._pool.shutdown()
+
+
 def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) -> IngestSummary:
     """Ingest every video found under ``root``; returns what happened to each."""
     options = options or IngestOptions()
@@ -193,21 +258,23 @@ def ingest_path(store: Store, root: Path, options: IngestOptions | None = None) 
         raise InputError(f"{root}: no videos found (expected video/*.avi or a folder of videos)")
     sources = _drop_duplicate_names(sources, summary)
     videos_bar = tqdm(sources, desc="ingest", unit="video", disable=not options.progress)
-    stored = lambda digest: store.read(lambda s: video_by_hash(s, digest)) is not None  # noqa: E731
-    hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-sha256")
-    for source in videos_bar:
-        videos_bar.set_postfix_str(source.name)
-        try:
-            digest = hasher.submit(file_sha256, source.path)  # hashed while the frames decode
-            with tqdm(desc=source.name, unit="frame", leave=False, disable=not options.progress) as bar:
-                new = prepare_video(source, options, content_hash=digest, bar=bar, stored=stored)
-            store.write(lambda s, new=new: insert_video(s, new))
-            if new.kinematics_note:
-                summary.warnings.append(f"{source.name}: {new.kinematics_note}")
-            summary.added.append(source.name)
-        except AlreadyStored:
-            summary.skipped.append(source.name)
-        except (InputError, StoreError, OSError) as exc:
-            summary.failed[source.name] = str(exc)
-    hasher.shutdown()
+    side = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-side")  # SHA-256, kinematics
+    writer = _Writer(store, summary)
+    try:
+        for source in videos_bar:
+            videos_bar.set_postfix_str(source.name)
+            try:
+                digest = side.submit(file_sha256, source.path)  # hashed while the frames decode
+                kinematics = side.submit(load_kinematics, source.kinematics_path) if source.kinematics_path else None
+                with tqdm(desc=source.name, unit="frame", leave=False, disable=not options.progress) as bar:
+                    new = prepare_video(source, options, content_hash=digest, kinematics=kinematics, bar=bar,
+                                        stored=writer.stored)
+                writer.submit(new)  # inserted while the next video decodes
+            except AlreadyStored:
+                summary.skipped.append(source.name)
+            except (InputError, StoreError, OSError) as exc:
+                summary.failed[source.name] = str(exc)
+    finally:
+        writer.close()
+        side.shutdown()
     return summary
