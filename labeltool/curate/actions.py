@@ -29,10 +29,9 @@ from labeltool.curate.frames import (
     FrameView,
     current_record,
     current_records,
-    frame_with_video,
     load_view,
 )
-from labeltool.curate.users import SessionUser, frame_lane, lane_for
+from labeltool.curate.users import SessionUser, open_frame
 from labeltool.masks import empty_rle
 from labeltool.record import HUMAN_SOURCE, NO_SOURCE, OCCLUDED, TOOLS, LabelRecord, LabelStatus, check_tool
 from labeltool.store import Store, StoreError
@@ -115,9 +114,7 @@ def _write(
     """
 
     def _tx(session: Session) -> EditResult:
-        lane = lane_for(session, user, video_id)
-        frame = frame_with_video(session, video_id, int(frame_index))
-        lane = frame_lane(session, user, frame.id, lane)
+        frame, _video_lane, lane = open_frame(session, user, video_id, int(frame_index))
         current = current_records(session, frame, lane)
         for tool, version in expected.items():
             if current[tool].version != int(version):

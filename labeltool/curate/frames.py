@@ -1,8 +1,9 @@
 """Reading what the correction UI shows: one frame with both tools' labels, fast.
 
-:func:`load_view` checks access, then reads the frame (through :class:`FrameCache`, which
-keeps decoded frames and decodes the next ones in the background) and both labels of the
-user's lane in three queries.
+:func:`load_view` checks access and finds the frame in one query
+(:func:`labeltool.curate.users.open_frame`), then reads both labels of the user's lane (and, in
+a second annotator's lane, the newest proposals, one query) and the frame (through
+:class:`FrameCache`, which keeps decoded frames and decodes the next ones in the background).
 """
 
 from __future__ import annotations
@@ -16,12 +17,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from labeltool.curate.users import SessionUser, frame_lane, lane_for
+from labeltool.curate import service
+from labeltool.curate.users import SessionUser, open_frame
 from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
-from labeltool.store.labels import labels_of_frame, proposals_for
-from labeltool.store.videos import frame_ids_at, frame_rgb, frame_with_video
+from labeltool.store.labels import labels_of_frame
+from labeltool.store.videos import frame_ids_at, frame_rgb
 
 if TYPE_CHECKING:
     from labeltool.store.models import Frame, Video
@@ -80,18 +82,17 @@ def current_record(session: Session, frame: Frame, tool: str, lane: int) -> Labe
 def current_records(session: Session, frame: Frame, lane: int, tools: Sequence[str] = TOOLS) -> dict[str, LabelRecord]:
     """:func:`current_record` for several tools with one query."""
     found = labels_of_frame(session, frame, lane, tools)
+    missing = [tool for tool in tools if tool not in found]
+    newest = service.newest_proposal_payloads(session, frame.id, missing) if lane > 0 and missing else {}
     out = {}
     for tool in tools:
         if tool in found:
             out[tool] = found[tool]
-            continue
-        video = frame.video
-        record = None
-        if lane > 0:
-            proposals = proposals_for(session, frame.id, tool)
-            if proposals:
-                record = proposals[-1].with_changes(version=0, video_id=frame.video_id, frame_index=frame.index)
-        out[tool] = record or _blank(tool, frame, (video.height, video.width))
+        elif tool in newest:
+            out[tool] = LabelRecord.from_payload(newest[tool], frame_id=frame.id).with_changes(
+                version=0, video_id=frame.video_id, frame_index=frame.index)
+        else:
+            out[tool] = _blank(tool, frame, (frame.video.height, frame.video.width))
     return out
 
 
@@ -143,21 +144,23 @@ class FrameCache:
         self._pool.submit(_load)
 
 
+def read_view(
+    session: Session, user: SessionUser, video_id: int, frame_index: int, *, frames: FrameCache | None = None
+) -> FrameView:
+    """:func:`load_view` inside the caller's transaction."""
+    frame, lane, labels_lane = open_frame(session, user, video_id, int(frame_index))
+    labels = current_records(session, frame, labels_lane)
+    video = frame.video
+    rgb = frames.get(session, frame.id) if frames is not None else frame_rgb(session, frame.id)
+    return FrameView(
+        video_id=video.id, video_name=video.name, frame_id=frame.id, frame_index=frame.index,
+        frame_count=video.frame_count, timestamp_s=frame.timestamp_s, source_index=frame.source_index,
+        lane=lane, meta=video_meta(video), rgb=rgb, labels=labels,
+    )
+
+
 def load_view(
     store: Store, user: SessionUser, video_id: int, frame_index: int, *, frames: FrameCache | None = None
 ) -> FrameView:
-    """The frame, both tools' labels and the video metadata (access checked)."""
-
-    def _read(session: Session) -> FrameView:
-        lane = lane_for(session, user, video_id)
-        frame = frame_with_video(session, video_id, int(frame_index))
-        labels = current_records(session, frame, frame_lane(session, user, frame.id, lane))
-        video = frame.video
-        rgb = frames.get(session, frame.id) if frames is not None else frame_rgb(session, frame.id)
-        return FrameView(
-            video_id=video.id, video_name=video.name, frame_id=frame.id, frame_index=frame.index,
-            frame_count=video.frame_count, timestamp_s=frame.timestamp_s, source_index=frame.source_index,
-            lane=lane, meta=video_meta(video), rgb=rgb, labels=labels,
-        )
-
-    return store.read(_read)
+    """The frame, both tools' labels and the video metadata (access checked), one read transaction."""
+    return store.read(lambda session: read_view(session, user, video_id, frame_index, frames=frames))

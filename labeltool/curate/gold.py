@@ -99,7 +99,12 @@ def timeline_gold(store: Store, user: SessionUser, video_id: int) -> set[int]:
     """Gold frame ids of a video to mark on the timeline: for leads and engineers; none for residents."""
     if not user.sees_all_videos:
         return set()
-    return store.read(lambda session: gold_store.gold_frame_ids(session, int(video_id)))
+    return store.read(lambda session: timeline_gold_in(session, user, video_id))
+
+
+def timeline_gold_in(session: Session, user: SessionUser, video_id: int) -> set[int]:
+    """:func:`timeline_gold` inside the caller's transaction (no query for residents)."""
+    return gold_store.gold_frame_ids(session, int(video_id)) if user.sees_all_videos else set()
 
 
 def mark_from_page(store: Store, user: SessionUser, video_id: int, frame_index: int) -> str:

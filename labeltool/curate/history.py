@@ -23,13 +23,12 @@ from typing import TYPE_CHECKING
 from sqlalchemy.orm import Session
 
 from labeltool.curate.actions import ActionError, EditResult, check_versions, current_record
-from labeltool.curate.users import SessionUser, frame_lane, lane_for
+from labeltool.curate.users import SessionUser, open_frame
 from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import EditConflict, get_label_row, revisions_for, save_label
 from labeltool.store.users import user_name
-from labeltool.store.videos import get_frame
 
 if TYPE_CHECKING:
     from labeltool.store.models import Revision
@@ -85,9 +84,7 @@ def _step(
     verb = "redo" if redo else "undo"
 
     def _tx(session: Session) -> EditResult:
-        lane = lane_for(session, user, video_id)
-        frame = get_frame(session, video_id, int(frame_index))
-        lane = frame_lane(session, user, frame.id, lane)
+        frame, _video_lane, lane = open_frame(session, user, video_id, int(frame_index))
         stacks: dict[str, Stacks] = {}
         for tool in TOOLS:
             row = get_label_row(session, frame.id, tool, lane)

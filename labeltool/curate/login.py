@@ -130,14 +130,19 @@ def user_for_token(store: Store, token: str | None, *, max_age_s: float = 0.0) -
         if hit is not None:
             return hit
 
-    def _lookup(session: Any) -> SessionUser | None:
-        row = user_rows.session_user(session, digest, utcnow())
-        return SessionUser(*row) if row else None
-
-    user = store.read(_lookup)
+    user = store.read(lambda session: session_user_for_token(session, token))
     if user is not None:
         _RECENT.put(store, digest, user)
     return user
+
+
+def session_user_for_token(session: Any, token: str | None) -> SessionUser | None:
+    """:func:`user_for_token` inside the caller's transaction (always asks the store), so a
+    handler checks the session and reads what it shows in one transaction."""
+    if not token or len(token) > 256:
+        return None
+    row = user_rows.session_user(session, token_sha256(token), utcnow())
+    return SessionUser(*row) if row else None
 
 
 def logout(store: Store, token: str | None) -> None:

@@ -164,8 +164,8 @@ def frame_items(session: Session, video_id: int, lane: int, frame_ids: Collectio
     if frame_ids is not None:
         wanted = set(frame_ids)
         frames = [(f, i) for f, i in frames if f in wanted]
-    return _items(frames, service.selection_difficulty(session, video_id), service.newest_selection(session, video_id),
-                  service.label_states(session, video_id, lane, frame_ids),
+    selected, newest = service.selections(session, video_id)
+    return _items(frames, selected, newest, service.label_states(session, video_id, lane, frame_ids),
                   service.proposal_signals(session, video_id, frame_ids) if lane > 0 else [], lane)
 
 
@@ -211,8 +211,7 @@ class QueueCache:
     def items(self, session: Session, video_id: int, lane: int) -> list[FrameItem]:
         key = (int(video_id), int(lane))
         versions = service.label_versions(session, video_id, lane)
-        selected = service.selection_difficulty(session, video_id)
-        newest = service.newest_selection(session, video_id)
+        selected, newest = service.selections(session, video_id)
         proposals = service.proposal_count(session, video_id) if lane > 0 else 0
         with self._lock:
             entry = self._entries.get(key)

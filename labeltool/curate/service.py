@@ -4,6 +4,9 @@ The one module of :mod:`labeltool.curate` that queries the database itself; ever
 in the package goes through :mod:`labeltool.store`. Plain functions taking a session (the
 caller owns the transaction), returning plain rows, cheap enough to run after every save:
 no masks are decoded (or parsed) here, and nothing reads all videos' labels one video at a time.
+On PostgreSQL every statement is a round trip, so what one handler needs together is read
+together: a frame with its video, the user's lane and its gold mark (:func:`frame_access`),
+the sampler's selections with the newest batch (:func:`selections`).
 """
 
 from __future__ import annotations
@@ -11,12 +14,12 @@ from __future__ import annotations
 from collections.abc import Collection
 from typing import Any
 
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy import and_, func, select
+from sqlalchemy.orm import Session, joinedload
 
 from labeltool.record import TOOLS, LabelStatus
 from labeltool.store.db import id_chunks as _chunks
-from labeltool.store.models import Frame, FrameSelection, GoldFrame, Label, Proposal
+from labeltool.store.models import Assignment, Frame, FrameSelection, GoldFrame, Label, Proposal
 
 
 def done_frame_counts(session: Session) -> dict[tuple[int, int], int]:
@@ -98,29 +101,45 @@ def proposal_count(session: Session, video_id: int) -> int:
         .where(Frame.video_id == video_id)) or 0)
 
 
-def selection_difficulty(session: Session, video_id: int) -> dict[int, float | None]:
-    """``frame_id -> difficulty`` of the frames the sampler selected (the highest of its batches)."""
+def selections(session: Session, video_id: int) -> tuple[dict[int, float | None], set[int]]:
+    """The sampler's selections of the video in one query: ``frame_id -> difficulty`` (the highest
+    of its batches) and the frame ids of the newest batch that selected frames of it (empty: none)."""
     rows = session.execute(
-        select(FrameSelection.frame_id, func.max(FrameSelection.difficulty))
+        select(FrameSelection.id, FrameSelection.frame_id, FrameSelection.difficulty, FrameSelection.batch)
         .join(Frame, Frame.id == FrameSelection.frame_id)
         .where(Frame.video_id == video_id)
-        .group_by(FrameSelection.frame_id)
-    )
-    return {int(fid): d for fid, d in rows}
+    ).all()
+    difficulty: dict[int, float | None] = {}
+    for _sid, fid, d, _batch in rows:
+        fid = int(fid)
+        old = difficulty.get(fid)
+        difficulty[fid] = d if old is None or (d is not None and d > old) else old  # SQL max(): NULLs ignored
+    if not rows:
+        return difficulty, set()
+    newest = max(rows, key=lambda r: r[0])[3]
+    return difficulty, {int(fid) for _sid, fid, _d, batch in rows if batch == newest}
 
 
-def newest_selection(session: Session, video_id: int) -> set[int]:
-    """Frame ids the newest sampling batch with frames of this video selected (empty: none)."""
-    newest = session.scalar(
-        select(FrameSelection.batch).join(Frame, Frame.id == FrameSelection.frame_id)
-        .where(Frame.video_id == video_id).order_by(FrameSelection.id.desc()).limit(1)
-    )
-    if newest is None:
-        return set()
-    rows = session.scalars(
-        select(FrameSelection.frame_id).join(Frame, Frame.id == FrameSelection.frame_id)
-        .where(Frame.video_id == video_id, FrameSelection.batch == newest)
-    )
-    return {int(fid) for fid in rows}
+def frame_access(session: Session, user_id: int, video_id: int, index: int) -> tuple[Any, int | None, bool] | None:
+    """``(frame with its video loaded, lane of the user's active assignment or None, frame is gold)``
+    in one query; ``None`` when the video has no frame ``index`` (or no such video)."""
+    gold = select(GoldFrame.id).where(GoldFrame.frame_id == Frame.id).exists()
+    row = session.execute(
+        select(Frame, Assignment.lane, gold)
+        .options(joinedload(Frame.video))
+        .outerjoin(Assignment, and_(Assignment.video_id == Frame.video_id, Assignment.user_id == user_id,
+                                    Assignment.active.is_(True)))
+        .where(Frame.video_id == video_id, Frame.index == index)
+    ).first()
+    if row is None:
+        return None
+    frame, lane, is_gold = row
+    return frame, None if lane is None else int(lane), bool(is_gold)
 
 
+def newest_proposal_payloads(session: Session, frame_id: int, tools: Collection[str]) -> dict[str, Any]:
+    """``tool -> payload`` of the newest proposal of each of these tools on the frame, one query."""
+    newest = (select(func.max(Proposal.id))
+              .where(Proposal.frame_id == frame_id, Proposal.tool.in_(list(tools))).group_by(Proposal.tool))
+    return {tool: payload for tool, payload in session.execute(
+        select(Proposal.tool, Proposal.payload).where(Proposal.id.in_(newest)))}

@@ -12,12 +12,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from sqlalchemy.orm import Session
 
+from labeltool.curate import service
 from labeltool.store import StoreError
 from labeltool.store.assignments import video_lane
 from labeltool.store.gold import is_gold
+from labeltool.store.videos import frame_with_video
+
+if TYPE_CHECKING:
+    from labeltool.store.models import Frame
 
 GOLD_LANE_OFFSET = 1000  # a resident's own lane on gold frames: GOLD_LANE_OFFSET + user id
 SCORED_ROLES = ("resident",)  # the roles labelled against gold frames (labeltool.curate.gold)
@@ -51,11 +57,31 @@ def lane_for(session: Session, user: SessionUser, video_id: int) -> int:
     exists, lane = video_lane(session, user.id, video_id)
     if not exists:
         raise AccessDenied(f"video {video_id} does not exist; pick a video from your queue")
-    if lane is None:
+    return _video_lane(user, lane)
+
+
+def _video_lane(user: SessionUser, assigned: int | None) -> int:
+    if assigned is None:
         if user.sees_all_videos:
             return 0
         raise AccessDenied("this video is not assigned to you; pick one from your queue or ask a lead to assign it")
-    return lane
+    return assigned
+
+
+def open_frame(session: Session, user: SessionUser, video_id: int, index: int) -> tuple[Frame, int, int]:
+    """``(frame with its video, lane_for the video, frame_lane of the frame)`` in one query.
+
+    The same checks, in the same order, with the same errors as :func:`lane_for`, then the
+    frame lookup, then :func:`frame_lane` (when the frame is missing, those run one by one).
+    """
+    found = service.frame_access(session, user.id, int(video_id), int(index))
+    if found is None:
+        lane = lane_for(session, user, video_id)  # no such video, or not this user's: its error
+        frame = frame_with_video(session, video_id, int(index))  # no such frame: its error
+        return frame, lane, frame_lane(session, user, frame.id, lane)
+    frame, assigned, gold = found
+    lane = _video_lane(user, assigned)
+    return frame, lane, gold_lane(user.id) if gold and user.role in SCORED_ROLES else lane
 
 
 def gold_lane(user_id: int) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from labeltool.curate.login import user_for_token
+from labeltool.curate.login import session_user_for_token, user_for_token
 from labeltool.curate.users import SessionUser
 from labeltool.store import Store
 from labeltool.store.models import ROLES
@@ -53,13 +53,26 @@ def require_user(request: Any, store: Store, roles: tuple[str, ...] | None = Non
     Raises ``gr.Error`` with a clear message when there is no valid session or the user's
     role is not in ``roles``.
     """
-    import gradio as gr
+    _check_roles(roles)
+    return _required(user_for_token(store, token_from_request(request)), roles)
 
+
+def require_user_in(session: Any, request: Any, roles: tuple[str, ...] | None = None) -> SessionUser:
+    """:func:`require_user` inside the caller's read transaction (the handler's one transaction)."""
+    _check_roles(roles)
+    return _required(session_user_for_token(session, token_from_request(request)), roles)
+
+
+def _check_roles(roles: tuple[str, ...] | None) -> None:
     if roles is not None:
         unknown = [r for r in roles if r not in ROLES]
         if unknown:
             raise ValueError(f"unknown roles {unknown}; choose from {ROLES}")
-    user = user_for_token(store, token_from_request(request))
+
+
+def _required(user: SessionUser | None, roles: tuple[str, ...] | None) -> SessionUser:
+    import gradio as gr
+
     if user is None:
         raise gr.Error("Your session has expired or you are logged out. Log in again at /login.", title="Not logged in")
     if roles is not None and user.role not in roles:

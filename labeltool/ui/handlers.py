@@ -7,17 +7,24 @@ Gradio holds by :mod:`labeltool.ui.app`) and returns a :class:`~labeltool.ui.scr
 built by one of the named builders of :mod:`labeltool.ui.screen`; fields left ``None`` are
 not touched in the browser, so a refused edit changes nothing on the page but the status
 line. Who the user is comes from the session cookie on every call (:func:`require_user`).
+
+On PostgreSQL every statement and every transaction is a round trip, so the handlers that only
+read (open page, next frame, queue refresh) check the session and read what they show in one
+read transaction (:meth:`UiHandlers.read`).
 """
 
 from __future__ import annotations
 
 import threading
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
-from labeltool.curate.frames import FrameCache, FrameView, load_view
-from labeltool.curate.gold import timeline_gold
+from sqlalchemy.orm import Session
+
+from labeltool.curate.frames import FrameCache, FrameView, load_view, read_view
+from labeltool.curate.gold import timeline_gold, timeline_gold_in
 from labeltool.curate.queue import (
     PICKER_LIMIT,
     FrameItem,
@@ -30,7 +37,7 @@ from labeltool.curate.queue import (
 from labeltool.curate.users import SessionUser
 from labeltool.store import Store, StoreError
 from labeltool.ui import views
-from labeltool.ui.auth import require_user
+from labeltool.ui.auth import require_user, require_user_in
 from labeltool.ui.edits import POINT_MODES, Cancels, EditHandlers, need_page
 from labeltool.ui.screen import (
     EventOrder,
@@ -42,6 +49,17 @@ from labeltool.ui.screen import (
     status_screen,
 )
 from labeltool.ui.state import EditorState, PageState, Points
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class _Opened:
+    """What opening a frame read: the frame view, the video's frame items (when asked), its gold frames."""
+
+    view: FrameView
+    items: list[FrameItem]
+    gold: set[int]
 
 
 @dataclass
@@ -72,13 +90,21 @@ class UiHandlers(EditHandlers):
     def user(self, request: Any) -> SessionUser:
         return require_user(request, self.store)
 
+    def read(self, request: Any, fn: Callable[[Session, SessionUser], T]) -> T:
+        """``fn(session, user)`` in one read transaction that also checks the request's session."""
+        return self.store.read(lambda session: fn(session, require_user_in(session, request)))
+
     def view(self, user: SessionUser, video_id: int, index: int, *, prefetch: bool = True) -> FrameView:
         """Load a frame view through the decoded-frame cache; decode the neighbours meanwhile."""
         view = load_view(self.store, user, int(video_id), int(index), frames=self.frames)
         if prefetch:
-            near = [i for i in (view.frame_index + 1, view.frame_index + 2, view.frame_index - 1) if 0 <= i < view.frame_count]
-            self.frames.prefetch(view.video_id, near)
+            self.prefetch(view)
         return view
+
+    def prefetch(self, view: FrameView) -> None:
+        """Decode the frames around ``view`` in the background (so *next* is instant)."""
+        near = [i for i in (view.frame_index + 1, view.frame_index + 2, view.frame_index - 1) if 0 <= i < view.frame_count]
+        self.frames.prefetch(view.video_id, near)
 
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
@@ -99,36 +125,58 @@ class UiHandlers(EditHandlers):
                 self._sam2 = Sam2Refiner.from_pretrained(self.config.sam2, self.config.device)
             return self._sam2
 
+    def _open_in(self, session: Session, user: SessionUser, video_id: int, index: int | None,
+                 with_queue: bool) -> _Opened:
+        """What opening a frame reads (``index=None``: the first unfinished one), in the caller's transaction."""
+        items = frame_items_for(session, user, video_id, self.queue) if with_queue or index is None else []
+        if index is None:
+            nxt = next_unfinished(items)
+            index = nxt.index if nxt else 0
+        view = read_view(session, user, int(video_id), int(index), frames=self.frames)
+        gold = timeline_gold_in(session, user, video_id) if with_queue else set()
+        return _Opened(view, items, gold)
+
+    def _screen(self, opened: _Opened | StoreError, tool: str, editor: EditorState | None, with_queue: bool) -> Screen:
+        if isinstance(opened, StoreError):
+            return status_screen(str(opened), "error")
+        self.prefetch(opened.view)
+        if not with_queue:
+            return frame_screen(opened.view, tool, editor or EditorState())
+        return open_screen(opened.view, tool, editor or EditorState(), opened.items, gold=opened.gold)
+
     def _open(self, request: Any, video_id: int, index: int | None, tool: str, editor: EditorState | None,
               *, with_queue: bool = True) -> Screen:
-        """Open a frame (``index=None``: the first unfinished one) with or without the queue."""
-        user, editor = self.user(request), editor or EditorState()
-        try:
-            items = self.items(user, video_id) if with_queue or index is None else []
-            if index is None:
-                nxt = next_unfinished(items)
-                index = nxt.index if nxt else 0
-            view = self.view(user, int(video_id), int(index))
-        except StoreError as exc:
-            return status_screen(str(exc), "error")
-        if not with_queue:
-            return frame_screen(view, tool, editor)
-        return open_screen(view, tool, editor, items, gold=self.gold(user, video_id))
+        """Open a frame (``index=None``: the first unfinished one) with or without the queue, one transaction."""
+        def read(session: Session, user: SessionUser) -> _Opened | StoreError:
+            try:
+                return self._open_in(session, user, video_id, index, with_queue)
+            except StoreError as exc:
+                return exc
+
+        return self._screen(self.read(request, read), tool, editor, with_queue)
 
     # -- page load and navigation ---------------------------------------------------------
     def on_load(self, tool: str, editor: EditorState | None, request: Any) -> Screen:
         import gradio as gr
 
-        user = self.user(request)
-        vids = self.store.read(lambda s: visible_videos(s, user))
+        def read(session: Session, user: SessionUser) -> tuple[SessionUser, list, int | None, _Opened | StoreError | None]:
+            vids = visible_videos(session, user)
+            if not vids:
+                return user, vids, None, None
+            video_id, index = _deep_link(request, {v.video_id for v in vids})
+            video_id = vids[0].video_id if video_id is None else video_id
+            try:
+                return user, vids, video_id, self._open_in(session, user, video_id, index, True)
+            except StoreError as exc:
+                return user, vids, video_id, exc
+
+        user, vids, video_id, opened = self.read(request, read)
         lead = user.role == "lead"
         if not vids:
             screen = status_screen("no videos are assigned to you yet; ask a lead to assign one", "warn")
             screen.videos = gr.update(choices=[], value=None)
         else:
-            video_id, index = _deep_link(request, {v.video_id for v in vids})
-            video_id = vids[0].video_id if video_id is None else video_id
-            screen = self._open(request, video_id, index, tool, editor)
+            screen = self._screen(opened, tool, editor, True)
             screen.videos = gr.update(choices=views.video_choices(pick_list(vids, keep=video_id)), value=video_id)
         screen.user, screen.dashboard = views.user_html(user), gr.update(visible=lead)
         screen.lead_tools = gr.update(visible=lead)
@@ -199,8 +247,9 @@ class UiHandlers(EditHandlers):
         """Queue and progress only (run right after every edit)."""
         if page is None:
             return Screen()
-        user = self.user(request)
-        return queue_screen(self.items(user, page.video_id), page.video_id, gold=self.gold(user, page.video_id))
+        items, gold = self.read(request, lambda session, user: (
+            frame_items_for(session, user, page.video_id, self.queue), timeline_gold_in(session, user, page.video_id)))
+        return queue_screen(items, page.video_id, gold=gold)
 
     def on_tool(self, page: PageState | None, tool: str, points: Points, editor: EditorState | None,
                 request: Any) -> Screen:
