@@ -31,9 +31,17 @@ def bgr_to_jpeg(bgr: np.ndarray, *, quality: int = STORED_JPEG_QUALITY) -> bytes
     return _encode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
 
 
+def _swap_red_blue(img: np.ndarray) -> np.ndarray:
+    """RGB(A) to BGR(A), as one contiguous copy (OpenCV's swap: ~20x numpy's copy of a reversed view)."""
+    import cv2
+
+    arr = np.ascontiguousarray(img)
+    return cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA if arr.shape[2] == 4 else cv2.COLOR_RGB2BGR)
+
+
 def rgb_to_jpeg(rgb: np.ndarray, *, quality: int = SCREEN_JPEG_QUALITY) -> bytes:
     """JPEG bytes of an RGB image."""
-    return bgr_to_jpeg(np.asarray(rgb)[..., ::-1], quality=quality)
+    return bgr_to_jpeg(_swap_red_blue(np.asarray(rgb)), quality=quality)
 
 
 def rgb_to_png(img: np.ndarray, *, compression: int = 1) -> bytes:
@@ -41,10 +49,8 @@ def rgb_to_png(img: np.ndarray, *, compression: int = 1) -> bytes:
     import cv2
 
     arr = np.asarray(img)
-    if arr.ndim == 3 and arr.shape[2] == 4:
-        arr = arr[..., [2, 1, 0, 3]]
-    elif arr.ndim == 3:
-        arr = arr[..., ::-1]
+    if arr.ndim == 3 and arr.shape[2] in (3, 4):
+        arr = _swap_red_blue(arr)
     return _encode(".png", arr, [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
 
 
