@@ -23,7 +23,7 @@ from labeltool.masks import empty_rle
 from labeltool.record import NO_SOURCE, TOOLS, LabelRecord, LabelStatus
 from labeltool.store import Store
 from labeltool.store.labels import labels_of_frame
-from labeltool.store.videos import frame_ids_at, frame_rgb
+from labeltool.store.videos import decode_jpeg_rgb, frame_rgb
 
 if TYPE_CHECKING:
     from labeltool.store.models import Frame, Video
@@ -125,21 +125,21 @@ class FrameCache:
                 self._items.popitem(last=False)
 
     def prefetch(self, video_id: int, indices: Sequence[int]) -> None:
-        """Decode these frames in a background thread (so *next* is instant)."""
+        """Decode these frames in a background thread (so *next* is instant): one query for the
+        JPEGs of those not held already."""
         from concurrent.futures import ThreadPoolExecutor
 
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-prefetch")
 
         def _load() -> None:
-            def _read(session: Session) -> None:
-                for fid in frame_ids_at(session, video_id, indices):
-                    with self._lock:
-                        if fid in self._items:
-                            continue
-                    self.get(session, fid)
-
-            self.store.read(_read)
+            with self._lock:
+                held = list(self._items)
+            jpegs = self.store.read(lambda session: service.frame_jpegs_at(session, video_id, indices, skip=held))
+            for fid, jpeg in jpegs.items():  # decoded outside the read transaction
+                rgb = decode_jpeg_rgb(jpeg)
+                rgb.flags.writeable = False
+                self._put(fid, rgb)
 
         self._pool.submit(_load)
 

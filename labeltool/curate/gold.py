@@ -37,7 +37,7 @@ from labeltool.store.videos import get_frame, get_video
 
 REFERENCE = LabelStatus.EXPORTABLE  # a reference label: a person's accepted mask, or "absent"
 __all__ = ["GOLD_LANE_OFFSET", "REFERENCE", "frame_lane", "gold_lane", "is_gold_lane", "mark_from_page", "mark_gold",
-           "listing", "parse_frames", "pick_gold", "timeline_gold",
+           "listing", "parse_frames", "pick_gold", "timeline_gold", "timeline_gold_in",
            "unmark_gold"]
 
 

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session, joinedload
 
 from labeltool.record import TOOLS, LabelStatus
 from labeltool.store.db import id_chunks as _chunks
-from labeltool.store.models import Assignment, Frame, FrameSelection, GoldFrame, Label, Proposal
+from labeltool.store.models import Assignment, Frame, FrameImage, FrameSelection, GoldFrame, Label, Proposal
 
 
 def done_frame_counts(session: Session) -> dict[tuple[int, int], int]:
@@ -143,3 +143,13 @@ def newest_proposal_payloads(session: Session, frame_id: int, tools: Collection[
               .where(Proposal.frame_id == frame_id, Proposal.tool.in_(list(tools))).group_by(Proposal.tool))
     return {tool: payload for tool, payload in session.execute(
         select(Proposal.tool, Proposal.payload).where(Proposal.id.in_(newest)))}
+
+
+def frame_jpegs_at(session: Session, video_id: int, indices: Collection[int], skip: Collection[int] = ()) -> dict[int, bytes]:
+    """``frame_id -> JPEG`` of the video's frames at these stored indices, but those in ``skip``
+    (frame ids held decoded already), one query."""
+    q = (select(Frame.id, FrameImage.jpeg).join(FrameImage, FrameImage.frame_id == Frame.id)
+         .where(Frame.video_id == video_id, Frame.index.in_(list(indices))))
+    if skip:
+        q = q.where(Frame.id.not_in(list(skip)))
+    return {int(fid): jpeg for fid, jpeg in session.execute(q)}

@@ -24,7 +24,7 @@ from typing import Any, TypeVar
 from sqlalchemy.orm import Session
 
 from labeltool.curate.frames import FrameCache, FrameView, load_view, read_view
-from labeltool.curate.gold import timeline_gold, timeline_gold_in
+from labeltool.curate.gold import timeline_gold_in
 from labeltool.curate.queue import (
     PICKER_LIMIT,
     FrameItem,
@@ -109,10 +109,6 @@ class UiHandlers(EditHandlers):
     def items(self, user: SessionUser, video_id: int) -> list[FrameItem]:
         """The video's frame items in the lane this user edits (access checked)."""
         return self.store.read(lambda s: frame_items_for(s, user, video_id, self.queue))
-
-    def gold(self, user: SessionUser, video_id: int) -> set[int]:
-        """Gold frame ids to mark on the timeline: for leads and engineers only (residents see none)."""
-        return timeline_gold(self.store, user, int(video_id))
 
     def segmenter(self) -> Any:
         """The SAM 2 segmenter when configured (loaded once, on first use)."""
