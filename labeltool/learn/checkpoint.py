@@ -67,5 +67,8 @@ def load_segmenter(blob: bytes, *, name: str = "file", tip_rule: str | None = No
         raise ModelError(f"model {name} does not match its network config ({str(exc).splitlines()[0][:160]}); "
                          "train the model again") from None
     kwargs = {} if tip_rule is None else {"tip_rule": tip_rule}
+    offset = (payload.get("extra") or {}).get("tip_offset_px")
+    if offset is not None and (tip_rule is None or tip_rule == (payload.get("extra") or {}).get("tip_rule")):
+        kwargs["tip_offset"] = (float(offset[0]), float(offset[1]))  # learned for that rule only
     return Segmenter(net, work_wh=tuple(payload["work_wh"]), background=bool(payload["background"]),
                      size_wh=tuple(payload["size_wh"]), **kwargs)

@@ -26,12 +26,15 @@ from labeltool.learn.features import (
     work_xy,
 )
 from labeltool.learn.predict import Segmenter
+from labeltool.learn.refine import learn_tip_offset, tip_offset_of
 from labeltool.learn.train import TrainConfig, TrainFrame, train_net
 from labeltool.learn.validation import score_predictions
+from labeltool.propose.tips import DEFAULT_TIP_RULE, REFERENCE_WIDTH
 from labeltool.record import TOOLS
 from labeltool.store import Store
 
 DEFAULT_STEPS = 300
+TIP_GATE_PX = 6.0  # a model tip farther than this from the curated one (640 px wide) is a miss
 
 
 def video_backgrounds(store: Store, videos: list[service.VideoFacts], work_wh: tuple[int, int]) -> dict[str, np.ndarray]:
@@ -66,6 +69,29 @@ def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> 
     return out
 
 
+def learned_tip_offset(segmenter: Segmenter, data, backgrounds: dict[str, np.ndarray]) -> tuple[float, float]:
+    """The offset from the tip the trained model gives on each curated training frame to the tip
+    the resident set there, along and across the tool's axis (median,
+    :func:`~labeltool.learn.refine.learn_tip_offset`): the residents' tip convention and where the
+    model's masks end at the jaws, in one number. A model tip more than :data:`TIP_GATE_PX` off is
+    a miss, not an offset, and is left out."""
+    offsets = []
+    for fid in data.split.train:
+        f = data.frame(fid)
+        pred = segmenter.predict(data.images[fid], backgrounds.get(f.video))
+        gate_px = TIP_GATE_PX * data.images[fid].shape[1] / REFERENCE_WIDTH
+        for tool, r in f.labels.items():
+            p = pred[tool]
+            if r.is_empty or not r.visible or r.tip_xy is None or p.mask is None or p.tip_xy is None:
+                continue
+            if np.hypot(p.tip_xy[0] - r.tip_xy[0], p.tip_xy[1] - r.tip_xy[1]) > gate_px:
+                continue
+            off = tip_offset_of(p.mask, tool, p.tip_xy, r.tip_xy)
+            if off is not None:
+                offsets.append(off)
+    return learn_tip_offset(offsets)
+
+
 def predictions(segmenter: Segmenter, data, frame_ids: list[int], backgrounds: dict[str, np.ndarray]) -> list:
     """``(prediction, truth)`` pairs for :func:`score_predictions`."""
     pairs = []
@@ -89,12 +115,15 @@ def train_learned(data, options, store: Store) -> tuple[bytes, dict[str, Any], d
     finally:
         bar.close()
     segmenter = Segmenter(net, work_wh=cfg.work_wh, background=cfg.background, size_wh=data.size_wh)
+    offset = learned_tip_offset(segmenter, data, backgrounds)
+    segmenter.tip_offset = offset
     validation = score_predictions({
         "seen": predictions(segmenter, data, data.split.held_out, backgrounds),
         "unseen": predictions(segmenter, data, data.split.unseen, backgrounds),
     })
     params = {**cfg.to_dict(), "val_fraction": options.val_fraction, "train_steps_done": report.steps,
-              "final_loss": round(report.final_loss, 4)}
+              "final_loss": round(report.final_loss, 4), "tip_offset_px": list(offset)}
     blob = checkpoint_bytes(net, work_wh=cfg.work_wh, background=cfg.background, size_wh=data.size_wh,
-                            extra={"train_frames": len(frames)})
+                            extra={"train_frames": len(frames), "tip_offset_px": list(offset),
+                                   "tip_rule": DEFAULT_TIP_RULE})
     return blob, params, validation

@@ -6,9 +6,11 @@ stored-size RGB frame (and the video's background when the model reads it) and r
 per-tool masks at the stored size, tips and scores:
 
 - class probabilities are computed at the work size (the network with its BatchNorms folded
-  into the convolutions, :func:`~labeltool.learn.net.fused_for_inference`) and resized
-  bilinearly to the stored size; a pixel belongs to the tool whose probability is highest
-  (background included);
+  into the convolutions, :func:`~labeltool.learn.net.fused_for_inference`), averaged with
+  those of the horizontally flipped frame (``flip``, :func:`~labeltool.learn.refine.flip_average`;
+  one batch of two) and brought to the stored size bilinearly, then along the frame's edges by
+  the guided filter (``guided_radius_px``, :func:`~labeltool.learn.refine.guided_upsample`); a
+  pixel belongs to the tool whose probability is highest (background included);
 - **clean-up**: connected parts smaller than ``min_area_frac`` of the frame, or under a
   tenth of the tool's largest part, are dropped (a tool cut in two by the other keeps both
   halves);
@@ -18,10 +20,13 @@ per-tool masks at the stored size, tips and scores:
   with the disagreement with the previous frame that every proposer flags (``iou_prev``,
   ``tip_jump_px``; :func:`labeltool.sample.strata.frame_difficulty`);
 - **tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's
-  lengths scale with the width), mapped to stored pixels.
+  lengths scale with the width; ``tip_at="stored"``: on the stored-size mask), mapped to stored
+  pixels, then moved by the model's learned ``tip_offset`` along and across the tool's axis
+  (:func:`~labeltool.learn.refine.apply_tip_offset`; learned at training from the curated tips,
+  :func:`labeltool.learn.learned.learned_tip_offset`).
 
-Every step works on whole arrays (no per-pixel Python): about 5 ms per 640x480 frame on top
-of the network's forward pass.
+Every step works on whole arrays (no per-pixel Python): about 10 ms per 640x480 frame on top
+of the network's forward passes (two with ``flip``).
 """
 
 from __future__ import annotations
@@ -33,9 +38,18 @@ import numpy as np
 
 from labeltool.learn.features import background_difference, input_array, to_work
 from labeltool.learn.net import CLASS_OF_TOOL, ToolNet, fused_for_inference
+from labeltool.learn.refine import (
+    GUIDED_EPS,
+    GUIDED_RADIUS_PX,
+    apply_tip_offset,
+    flip_average,
+    guided_upsample,
+)
 from labeltool.propose.tips import DEFAULT_TIP_RULE, mask_to_tip_xy
 
 MIN_AREA_FRAC = 0.0008  # 0.08 % of the frame (245 px at 640x480)
+FLIP = True             # test-time flip averaging (labeltool.learn.refine)
+TIP_AT = "work"         # the tip rule on the work-size mask ("work") or the stored-size one ("stored")
 
 
 @dataclass
@@ -76,12 +90,21 @@ class Segmenter:
     """A trained network plus its input settings; cheap :meth:`predict` per frame."""
 
     def __init__(self, net: ToolNet, *, work_wh: tuple[int, int], background: bool,
-                 size_wh: tuple[int, int] | None = None, tip_rule: str = DEFAULT_TIP_RULE) -> None:
+                 size_wh: tuple[int, int] | None = None, tip_rule: str = DEFAULT_TIP_RULE,
+                 flip: bool = FLIP, guided_radius_px: int = GUIDED_RADIUS_PX, tip_at: str = TIP_AT,
+                 tip_offset: tuple[float, float] = (0.0, 0.0)) -> None:
+        if tip_at not in ("work", "stored"):
+            raise ValueError(f"tip_at must be 'work' or 'stored', got {tip_at!r}")
         self.net = fused_for_inference(net)
         self.work_wh = (int(work_wh[0]), int(work_wh[1]))
         self.background = bool(background)
         self.size_wh = None if size_wh is None else (int(size_wh[0]), int(size_wh[1]))
         self.tip_rule = tip_rule
+        self.flip = bool(flip)
+        self.guided_radius_px = int(guided_radius_px)
+        self.guided_eps = GUIDED_EPS
+        self.tip_at = tip_at
+        self.tip_offset = (float(tip_offset[0]), float(tip_offset[1]))
 
     def probabilities(self, rgb: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
         """``(3, h, w)`` float32 class probabilities at the work size for one stored-size frame."""
@@ -93,22 +116,36 @@ class Segmenter:
             if background is None:
                 raise ValueError("this model reads the video's background; pass background= (median_background)")
             bg = background_difference(work, background)
-        x = torch.from_numpy(input_array(work, bg)[None]).contiguous(memory_format=torch.channels_last)
+        x = input_array(work, bg)
+        if self.flip:  # the image (and background) flipped, the position channels where they are
+            flipped = x.copy()
+            flipped[:3] = x[:3, :, ::-1]
+            flipped[5:] = x[5:, :, ::-1]
+            x = np.stack([x, flipped])
+        else:
+            x = x[None]
+        x = torch.from_numpy(x).contiguous(memory_format=torch.channels_last)
         with torch.inference_mode():
-            return self.net(x)[0].softmax(0).numpy()
+            prob = self.net(x).softmax(1).numpy()
+        return flip_average(prob[0], prob[1]) if self.flip else prob[0]
 
     def predict(self, rgb: np.ndarray, background: np.ndarray | None = None) -> dict[str, ToolPrediction]:
         """Per tool: mask at the stored size, tip, score (see the module docstring)."""
         h, w = rgb.shape[:2]
         prob = self.probabilities(rgb, background)
-        return self.from_probabilities(prob, (h, w))
+        return self.from_probabilities(prob, (h, w), rgb=rgb)
 
-    def from_probabilities(self, prob: np.ndarray, size_hw: tuple[int, int]) -> dict[str, ToolPrediction]:
-        """Masks, tips and scores at ``size_hw`` from ``(3, h, w)`` work-size probabilities."""
+    def from_probabilities(self, prob: np.ndarray, size_hw: tuple[int, int],
+                           rgb: np.ndarray | None = None) -> dict[str, ToolPrediction]:
+        """Masks, tips and scores at ``size_hw`` from ``(3, h, w)`` work-size probabilities
+        (with the stored-size frame ``rgb``: guided by its edges, :func:`guided_upsample`)."""
         h, w = size_hw
         ph, pw = prob.shape[1:]
-        full = class_masks(np.stack([cv2.resize(np.ascontiguousarray(p), (w, h), interpolation=cv2.INTER_LINEAR)
-                                     for p in prob]))
+        if rgb is not None and self.guided_radius_px > 0:
+            full = class_masks(guided_upsample(prob, rgb, radius_px=self.guided_radius_px, eps=self.guided_eps))
+        else:
+            full = class_masks(np.stack([cv2.resize(np.ascontiguousarray(p), (w, h), interpolation=cv2.INTER_LINEAR)
+                                         for p in prob]))
         small_masks = class_masks(prob)
         min_area = max(1, int(MIN_AREA_FRAC * h * w))
         min_area_small = max(1, int(MIN_AREA_FRAC * ph * pw))
@@ -123,8 +160,13 @@ class Segmenter:
             if not small.any():  # a thin tool that only the full size resolves
                 small = cv2.resize(mask.astype(np.uint8), (pw, ph)) > 0
             score = float(prob[cls][small].mean()) * min(1.0, area / (4.0 * min_area))
-            tip = mask_to_tip_xy(small, tool, self.tip_rule)
-            if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
-                tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
+            if self.tip_at == "stored":
+                tip = mask_to_tip_xy(mask, tool, self.tip_rule)
+            else:
+                tip = mask_to_tip_xy(small, tool, self.tip_rule)
+                if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
+                    tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
+            if tip is not None:
+                tip = apply_tip_offset(mask, tool, tip, self.tip_offset)
             out[tool] = ToolPrediction(mask=mask, tip_xy=tip, score=round(score, 4))
         return out
