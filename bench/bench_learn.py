@@ -131,34 +131,60 @@ class Scene:
         return out
 
 
-def _errors(pred: dict, truth: dict) -> tuple[list[float], list[float], float]:
+def _errors(pred: dict, truth: dict) -> tuple[list[float], list[float], float, list[bool]]:
+    """Per-tool IoUs and tip errors, the binary IoU, and per tool whether it passes the effort
+    policy's accept bar (IoU >= 0.95 and tip <= 3 px: bench.effort_policy) with no edit."""
+    from bench.effort_policy import IOU_OK, TIP_OK_PX
     from labeltool.masks import mask_iou
 
-    ious, tips = [], []
+    ious, tips, passes = [], [], []
     for tool, (mask, tip) in truth.items():
         pmask, ptip = pred.get(tool, (None, None))
         pmask = pmask if pmask is not None else np.zeros_like(mask)
+        iou = mask_iou(pmask, mask)
         if mask.sum() >= 50:
-            ious.append(mask_iou(pmask, mask))
+            ious.append(iou)
+        err = None
         if tip is not None:
-            tips.append(float("inf") if ptip is None else float(np.hypot(ptip[0] - tip[0], ptip[1] - tip[1])))
+            err = float("inf") if ptip is None else float(np.hypot(ptip[0] - tip[0], ptip[1] - tip[1]))
+            tips.append(err)
+        if mask.sum() >= 50:
+            passes.append(iou >= IOU_OK and (err is None or err <= TIP_OK_PX))
     union_t = truth["left"][0] | truth["right"][0]
     union_p = np.zeros_like(union_t)
     for tool in ("left", "right"):
         if pred.get(tool, (None, None))[0] is not None:
             union_p |= pred[tool][0]
-    return ious, tips, mask_iou(union_p, union_t)
+    return ious, tips, mask_iou(union_p, union_t), passes
 
 
 def _score(scene: Scene, frames: list, predict) -> dict:
-    ious, tips, binary = [], [], []
+    ious, tips, binary, passes = [], [], [], []
     for name, fid, j, src in frames:
-        a, b, c = _errors(predict(name, fid, j), scene.truth(name, src))
+        a, b, c, d = _errors(predict(name, fid, j), scene.truth(name, src))
         ious += a
         tips += b
         binary.append(c)
+        passes += d
     return {"iou": float(np.median(ious)), "tip": float(np.median(tips)), "binary": float(np.median(binary)),
-            "n": len(frames)}
+            "n": len(frames), "pass_pct": 100.0 * float(np.mean(passes)) if passes else 0.0}
+
+
+def _plain_predictions(scene: Scene, model_id: int):
+    """The same model without the full-resolution refinement (no flip averaging, bilinear
+    upsampling, no learned tip offset): what the refinement adds, on the same weights."""
+    from labeltool.learn.checkpoint import load_segmenter
+    from labeltool.store.models_registry import model_weights
+    from labeltool.store.videos import frame_rgb
+
+    seg = load_segmenter(scene.store.read(lambda s: model_weights(s, model_id)))
+    seg.flip, seg.guided_radius_px, seg.tip_offset = False, 0, (0.0, 0.0)
+
+    def predict(name, fid, j):
+        pred = seg.predict(scene.store.read(lambda s: frame_rgb(s, fid)))
+        return {t: (p.mask, p.tip_xy) for t, p in pred.items()}
+
+    return predict
 
 
 def _stored_predictions(scene: Scene, run_id: int):
@@ -233,13 +259,17 @@ def _point(scene: Scene, k: int, classical, forest_cls, where: str) -> list[Row]
     forest = forest_cls.train(scene, curated)
     image = lambda fid: scene.store.read(lambda s: frame_rgb(s, fid))  # noqa: E731
     rf_predict = lambda name, fid, j: forest.predict(cached_features(fid, image), (480, 640))  # noqa: E731
+    plain = _plain_predictions(scene, model.id)
     rows = []
     for group in ("seen", "unseen"):
-        L, C, R = (_score(scene, frames[group], p) for p in (learned, classical, rf_predict))
+        L, C, R, P = (_score(scene, frames[group], p) for p in (learned, classical, rf_predict, plain))
         label = "other frames of the curated videos" if group == "seen" else "unseen videos"
         rows += [
             Row("learn", f"k={k}: learned median IoU, {label}", L["iou"], "IoU", baseline=R["iou"],
                 baseline_name="RF baseline", note=f"classical {C['iou']:.3f}; {L['n']} frames; {where}"),
+            Row("learn", f"k={k}: learned tools passing IoU >= 0.95 and tip <= 3 px, {label}", L["pass_pct"], "%",
+                note=f"without the refinement (same weights): {P['pass_pct']:.1f} %, IoU {P['iou']:.3f}, "
+                     f"tip {P['tip']:.2f} px; RF {R['pass_pct']:.1f} %, classical {C['pass_pct']:.1f} %"),
             Row("learn", f"k={k}: learned median tip error, {label}", L["tip"], "px", baseline=R["tip"],
                 baseline_name="RF baseline", note=f"classical {C['tip']:.2f} px"),
             Row("learn", f"k={k}: learned binary IoU (both tools), {label}", L["binary"], "IoU", baseline=R["binary"],
