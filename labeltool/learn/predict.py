@@ -6,9 +6,10 @@ stored-size RGB frame (and the video's background when the model reads it) and r
 per-tool masks at the stored size, tips and scores:
 
 - class probabilities are computed at the work size (the network with its BatchNorms folded
-  into the convolutions, :func:`~labeltool.learn.net.fused_for_inference`), averaged with
-  those of the horizontally flipped frame (``flip``, :func:`~labeltool.learn.refine.flip_average`;
-  one batch of two) and brought to the stored size bilinearly, then along the frame's edges by
+  into the convolutions, :func:`~labeltool.learn.net.fused_for_inference`; with ``flip=True``,
+  off by default, averaged with those of the horizontally flipped frame,
+  :func:`~labeltool.learn.refine.flip_average`) and brought to the stored size bilinearly, then
+  along the frame's edges by
   the guided filter (``guided_radius_px``, :func:`~labeltool.learn.refine.guided_upsample`); a
   pixel belongs to the tool whose probability is highest (background included);
 - **clean-up**: connected parts smaller than ``min_area_frac`` of the frame, or under a
@@ -26,7 +27,7 @@ per-tool masks at the stored size, tips and scores:
   :func:`labeltool.learn.learned.learned_tip_offset`).
 
 Every step works on whole arrays (no per-pixel Python): about 10 ms per 640x480 frame on top
-of the network's forward passes (two with ``flip``).
+of the network's forward pass (two with ``flip``).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from labeltool.learn.refine import (
 from labeltool.propose.tips import DEFAULT_TIP_RULE, mask_to_tip_xy
 
 MIN_AREA_FRAC = 0.0008  # 0.08 % of the frame (245 px at 640x480)
-FLIP = True             # test-time flip averaging (labeltool.learn.refine)
+FLIP = False            # test-time flip averaging (labeltool.learn.refine): off, it hurt unseen videos
 TIP_AT = "work"         # the tip rule on the work-size mask ("work") or the stored-size one ("stored")
 
 

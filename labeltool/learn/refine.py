@@ -6,8 +6,10 @@ the mask's own shape), none of them particular to one scene:
 
 - :func:`flip_average`: test-time flip averaging. The network was trained with horizontal
   flips (the image flips, the position channels stay, the left and right labels swap), so
-  the flipped frame is a second, equally valid view; its probabilities are flipped back,
-  left and right swapped, and averaged with the first view's.
+  the flipped frame is a second view; its probabilities are flipped back, left and right
+  swapped, and averaged with the first view's. An option (``Segmenter(flip=True)``), off by
+  default: it helped on the curated videos' other frames and hurt on a video the model never
+  saw (docs/propose.md, *Full-resolution refinement*).
 - :func:`guided_upsample`: edge-aware upsampling of the class probabilities. Bilinear
   upsampling puts a tool's outline where the work-size probabilities cross, blurred over
   two stored pixels; the **guided filter** (He, Sun and Tang, 2010) takes each probability
