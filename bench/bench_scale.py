@@ -181,6 +181,32 @@ def markdown(results: dict[str, list[dict]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def readme_markdown(results: dict[str, list[dict]]) -> str:
+    """README's summary: the largest size of SQLite (wall, CPU) and PostgreSQL (wall, ratio to SQLite at
+    the same size), each engine's exponents, then the targets."""
+    lite, pg = results.get("sqlite") or [], results.get("postgresql") or []
+    if not lite:
+        return targets_markdown(results) + "\n"
+    last, pg_last = lite[-1], (pg[-1] if pg else None)
+    same = next((r for r in lite if pg_last and r["n"] == pg_last["n"]), None)
+    head = f"| operation | SQLite, {last['n']} videos ({last['frames']:,} frames): wall (CPU) | exponent wall / CPU |"
+    if pg_last:
+        head += f" PostgreSQL, {pg_last['n']} videos: wall, vs SQLite | PG exponent wall / CPU |"
+    out = [head, "|---|---|---|" + ("---|---|" if pg_last else "")]
+    for op in last["ops"]:
+        o = op
+        cpu = f" ({o['cpu_s']:.2f} s)" if o.get("cpu_s") is not None and o["seconds"] >= 1 else ""
+        wall, cpu_e = _exponents(lite, op["op"])
+        row = f"| {op['op']} | {_fmt_s(o['seconds'])}{cpu} | {_fmt_e(wall)} / {_fmt_e(cpu_e)} |"
+        if pg_last:
+            p_op, base = _op(pg_last, op["op"]), _op(same, op["op"]) if same else None
+            ratio = f", {p_op['seconds'] / base['seconds']:.2f}×" if p_op and base and base["seconds"] > 0 else ""
+            pw, pc = _exponents(pg, op["op"])
+            row += (f" {_fmt_s(p_op['seconds'])}{ratio} | {_fmt_e(pw)} / {_fmt_e(pc)} |" if p_op else " - | - |")
+        out.append(row)
+    return "\n".join(out) + "\n\n" + targets_markdown(results) + "\n"
+
+
 def targets(results: dict[str, list[dict]]) -> list[tuple[str, str, str, str]]:
     """``(target, engine, figure at the largest size, met?)`` of each target of the issue."""
     from bench.scale.ops import COLD_REFRESH, WARM_REFRESH
@@ -277,7 +303,8 @@ def run() -> list[Row]:
 if __name__ == "__main__":
     from bench.common import format_table
 
-    if sys.argv[1:] == ["--from-json"]:  # the tables again from bench/results/scale.json, nothing measured
-        print(markdown(json.loads((RESULTS / "scale.json").read_text())))
+    if sys.argv[1:2] == ["--from-json"]:  # the tables again from bench/results/scale.json, nothing measured
+        saved = json.loads((RESULTS / "scale.json").read_text())
+        print(readme_markdown(saved) if "--readme" in sys.argv else markdown(saved))
     else:
         print(format_table(run()))
