@@ -175,7 +175,7 @@ def progress(ref: StoreRef, as_json: bool, csv_dir: Path | None, charts_dir: Pat
 
         written += save_report_charts(report, charts_dir)
     if as_json:
-        click.echo(json.dumps(report, indent=2))
+        click.echo(json.dumps(report))  # one line: the C encoder (indent= falls back to Python's, 4x slower)
     else:
         t = report["totals"]
         click.echo(f"{t['videos']} videos, {t['frames_done']} / {t['frames']} frames done, {t['labels']} labels: "
