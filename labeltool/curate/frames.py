@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -124,11 +125,9 @@ class FrameCache:
             while len(self._items) > self.size:
                 self._items.popitem(last=False)
 
-    def prefetch(self, video_id: int, indices: Sequence[int]) -> None:
+    def prefetch(self, video_id: int, indices: Sequence[int]) -> Future[None]:
         """Decode these frames in a background thread (so *next* is instant): one query for the
-        JPEGs of those not held already."""
-        from concurrent.futures import ThreadPoolExecutor
-
+        JPEGs of those not held already. The future is done when they are in the cache."""
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="labeltool-prefetch")
 
@@ -141,7 +140,7 @@ class FrameCache:
                 rgb.flags.writeable = False
                 self._put(fid, rgb)
 
-        self._pool.submit(_load)
+        return self._pool.submit(_load)
 
 
 def read_view(

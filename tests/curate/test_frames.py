@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from labeltool.curate.frames import FrameCache
 from labeltool.store.videos import frame_ids_at, frame_rgb
-
-
-def _wait_for(cache, frame_ids, timeout_s=30.0):
-    deadline = time.monotonic() + timeout_s  # a bound on waiting, not a timed assertion
-    while time.monotonic() < deadline:
-        with cache._lock:
-            if all(f in cache._items for f in frame_ids):
-                return
-        time.sleep(0.01)
 
 
 def test_prefetch_decodes_the_frames_at_these_indices_and_skips_those_held(ui_store, videos):
@@ -24,8 +13,7 @@ def test_prefetch_decodes_the_frames_at_these_indices_and_skips_those_held(ui_st
     cache = FrameCache(ui_store)
     ids = ui_store.read(lambda s: frame_ids_at(s, video_id, [1, 2, 3]))
     held = ui_store.read(lambda s: cache.get(s, ids[0]))  # already decoded: not read again
-    cache.prefetch(video_id, [1, 2, 3, 10_000])  # an index past the end is ignored
-    _wait_for(cache, ids)
+    cache.prefetch(video_id, [1, 2, 3, 10_000]).result(timeout=30)  # an index past the end is ignored
     with cache._lock:
         items = dict(cache._items)
     assert set(items) == set(ids) and items[ids[0]] is held
