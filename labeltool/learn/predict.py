@@ -21,7 +21,7 @@ per-tool masks at the stored size, tips and scores:
   with the disagreement with the previous frame that every proposer flags (``iou_prev``,
   ``tip_jump_px``; :func:`labeltool.sample.strata.frame_difficulty`);
 - **tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's
-  lengths scale with the width; ``tip_at="stored"``: on the stored-size mask), mapped to stored
+  lengths scale with the width), mapped to stored
   pixels, then moved by the model's learned ``tip_offset`` along and across the tool's axis
   (:func:`~labeltool.learn.refine.apply_tip_offset`; learned at training from the curated tips,
   :func:`labeltool.learn.learned.learned_tip_offset`).
@@ -50,7 +50,6 @@ from labeltool.propose.tips import DEFAULT_TIP_RULE, mask_to_tip_xy
 
 MIN_AREA_FRAC = 0.0008  # 0.08 % of the frame (245 px at 640x480)
 FLIP = False            # test-time flip averaging (labeltool.learn.refine): off, it hurt unseen videos
-TIP_AT = "work"         # the tip rule on the work-size mask ("work") or the stored-size one ("stored")
 
 
 @dataclass
@@ -92,10 +91,8 @@ class Segmenter:
 
     def __init__(self, net: ToolNet, *, work_wh: tuple[int, int], background: bool,
                  size_wh: tuple[int, int] | None = None, tip_rule: str = DEFAULT_TIP_RULE,
-                 flip: bool = FLIP, guided_radius_px: int = GUIDED_RADIUS_PX, tip_at: str = TIP_AT,
+                 flip: bool = FLIP, guided_radius_px: int = GUIDED_RADIUS_PX,
                  tip_offset: tuple[float, float] = (0.0, 0.0)) -> None:
-        if tip_at not in ("work", "stored"):
-            raise ValueError(f"tip_at must be 'work' or 'stored', got {tip_at!r}")
         self.net = fused_for_inference(net)
         self.work_wh = (int(work_wh[0]), int(work_wh[1]))
         self.background = bool(background)
@@ -104,7 +101,6 @@ class Segmenter:
         self.flip = bool(flip)
         self.guided_radius_px = int(guided_radius_px)
         self.guided_eps = GUIDED_EPS
-        self.tip_at = tip_at
         self.tip_offset = (float(tip_offset[0]), float(tip_offset[1]))
 
     def probabilities(self, rgb: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
@@ -161,12 +157,9 @@ class Segmenter:
             if not small.any():  # a thin tool that only the full size resolves
                 small = cv2.resize(mask.astype(np.uint8), (pw, ph)) > 0
             score = float(prob[cls][small].mean()) * min(1.0, area / (4.0 * min_area))
-            if self.tip_at == "stored":
-                tip = mask_to_tip_xy(mask, tool, self.tip_rule)
-            else:
-                tip = mask_to_tip_xy(small, tool, self.tip_rule)
-                if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
-                    tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
+            tip = mask_to_tip_xy(small, tool, self.tip_rule)
+            if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
+                tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
             if tip is not None:
                 tip = apply_tip_offset(mask, tool, tip, self.tip_offset)
             out[tool] = ToolPrediction(mask=mask, tip_xy=tip, score=round(score, 4))

@@ -86,17 +86,14 @@ def test_luminance_is_in_unit_range():
     assert lum.dtype == np.float32 and lum.min() == 0.0 and lum.max() == 1.0
 
 
-@pytest.mark.parametrize("tip_at", ["work", "stored"])
-def test_segmenter_options_give_masks_and_tips_at_the_stored_size(tip_at):
+def test_segmenter_gives_masks_and_tips_at_the_stored_size():
     net = ToolNet(NetConfig(in_channels=5, widths=(4, 8, 8, 8), full_res=2))
-    seg = Segmenter(net, work_wh=(64, 48), background=False, tip_at=tip_at)
+    seg = Segmenter(net, work_wh=(64, 48), background=False)
     rgb, _ = _shaft_frame()
     pred = seg.predict(rgb)
     assert set(pred) == {"left", "right"}
     for p in pred.values():
         assert p.mask is None or p.mask.shape == rgb.shape[:2]
-    with pytest.raises(ValueError, match="tip_at must be"):
-        Segmenter(net, work_wh=(64, 48), background=False, tip_at="middle")
 
 
 def test_flip_averaging_makes_a_random_network_mirror_consistent():
