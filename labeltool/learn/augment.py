@@ -51,11 +51,16 @@ class Sample(NamedTuple):
     labels: np.ndarray               # (h, w) uint8 class map
     weight: np.ndarray | None        # (h, w) float32 per-pixel loss weight, or None
     offset_xy: tuple[int, int]       # where the crop lies in the work image
+    cover: np.ndarray | None = None  # (h, w, 2) float32 left/right tool coverage, or None
+    tipmap: np.ndarray | None = None  # (h, w, 2) float32 left/right tip heatmaps, or None
 
 
 def warp_matrix(rng: np.random.Generator, size_wh: tuple[int, int], crop_wh: tuple[int, int],
-                cfg: AugmentConfig) -> tuple[np.ndarray, bool, tuple[int, int]]:
-    """``(2x3 matrix, flipped, crop offset xy)``: flip, affine and crop as one warp."""
+                cfg: AugmentConfig, focus_xy: tuple[float, float] | None = None
+                ) -> tuple[np.ndarray, bool, tuple[int, int]]:
+    """``(2x3 matrix, flipped, crop offset xy)``: flip, affine and crop as one warp. With
+    ``focus_xy`` (a point of the image) the crop is placed at random among the positions
+    that keep the warped point inside it."""
     w, h = size_wh
     cw, ch = min(crop_wh[0], w), min(crop_wh[1], h)
     flipped = bool(rng.random() < cfg.flip)
@@ -64,17 +69,28 @@ def warp_matrix(rng: np.random.Generator, size_wh: tuple[int, int], crop_wh: tup
                                   rng.uniform(*cfg.scale))
     rot[0, 2] += rng.uniform(-cfg.shift_frac, cfg.shift_frac) * w
     rot[1, 2] += rng.uniform(-cfg.shift_frac, cfg.shift_frac) * h
-    x0, y0 = int(rng.integers(0, w - cw + 1)), int(rng.integers(0, h - ch + 1))
+    if focus_xy is None:
+        x0, y0 = int(rng.integers(0, w - cw + 1)), int(rng.integers(0, h - ch + 1))
+    else:
+        fx, fy = (np.vstack([rot, [0.0, 0.0, 1.0]]) @ flip @ np.array([focus_xy[0], focus_xy[1], 1.0]))[:2]
+        lo_x, hi_x = min(max(int(fx) - cw + 1, 0), w - cw), min(max(int(fx), 0), w - cw)
+        lo_y, hi_y = min(max(int(fy) - ch + 1, 0), h - ch), min(max(int(fy), 0), h - ch)
+        x0, y0 = int(rng.integers(lo_x, hi_x + 1)), int(rng.integers(lo_y, hi_y + 1))
     crop = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
     m = crop @ np.vstack([rot, [0.0, 0.0, 1.0]]) @ flip
     return m[:2], flipped, (x0, y0)
 
 
 def geometric(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, labels: np.ndarray,
-              crop_wh: tuple[int, int], cfg: AugmentConfig, weight: np.ndarray | None = None) -> Sample:
-    """Flip (left/right labels swapped), affine and crop, applied to every map alike."""
+              crop_wh: tuple[int, int], cfg: AugmentConfig, weight: np.ndarray | None = None,
+              cover: np.ndarray | None = None, tipmap: np.ndarray | None = None,
+              focus_xy: tuple[float, float] | None = None) -> Sample:
+    """Flip (left/right labels swapped), affine and crop (around ``focus_xy`` when given,
+    :func:`warp_matrix`), applied to every map alike (the
+    coverage and tip heatmaps resampled linearly, like the image, so a shifted outline or tip
+    keeps its sub-pixel place; their left/right channels swapped by a flip)."""
     h, w = labels.shape
-    m, flipped, offset = warp_matrix(rng, (w, h), crop_wh, cfg)
+    m, flipped, offset = warp_matrix(rng, (w, h), crop_wh, cfg, focus_xy)
     size = (min(crop_wh[0], w), min(crop_wh[1], h))
     rgb = cv2.warpAffine(rgb, m, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     out = cv2.warpAffine(labels, m, size, flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
@@ -87,7 +103,11 @@ def geometric(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, 
         return None if a is None else cv2.warpAffine(a, m, size, flags=cv2.INTER_LINEAR,
                                                      borderMode=cv2.BORDER_REPLICATE)
 
-    return Sample(rgb, warp(bg), out, warp(weight), offset)
+    def warp_pair(a: np.ndarray | None) -> np.ndarray | None:
+        a = warp(a)
+        return np.ascontiguousarray(a[..., ::-1]) if a is not None and flipped else a
+
+    return Sample(rgb, warp(bg), out, warp(weight), offset, warp_pair(cover), warp_pair(tipmap))
 
 
 def _lut(values: np.ndarray) -> np.ndarray:
@@ -128,8 +148,9 @@ def photometric(rng: np.random.Generator, rgb: np.ndarray, cfg: AugmentConfig) -
 
 
 def augment(rng: np.random.Generator, rgb: np.ndarray, bg: np.ndarray | None, labels: np.ndarray,
-            crop_wh: tuple[int, int], cfg: AugmentConfig = AugmentConfig(), weight: np.ndarray | None = None
-            ) -> Sample:
+            crop_wh: tuple[int, int], cfg: AugmentConfig = AugmentConfig(), weight: np.ndarray | None = None,
+            cover: np.ndarray | None = None, tipmap: np.ndarray | None = None,
+            focus_xy: tuple[float, float] | None = None) -> Sample:
     """One redrawn training sample (geometry for every map, photometry for the image)."""
-    sample = geometric(rng, rgb, bg, labels, crop_wh, cfg, weight)
+    sample = geometric(rng, rgb, bg, labels, crop_wh, cfg, weight, cover, tipmap, focus_xy)
     return sample._replace(rgb=photometric(rng, sample.rgb, cfg))

@@ -37,20 +37,38 @@ def to_work(rgb: np.ndarray, work_wh: tuple[int, int]) -> np.ndarray:
     return cv2.resize(rgb, tuple(work_wh), interpolation=cv2.INTER_AREA)
 
 
-def label_map(masks: dict[str, np.ndarray | None], work_wh: tuple[int, int]) -> np.ndarray:
-    """``{tool: (H, W) bool}`` at the stored size → ``(h, w)`` uint8 class map at ``work_wh``.
-
-    0 background, 1 left, 2 right; a pixel is a tool where at least half of its area is
-    (the mask resized bilinearly, then thresholded). Where both tools claim a pixel, the
-    one with more coverage wins.
-    """
+def coverage(masks: dict[str, np.ndarray | None], work_wh: tuple[int, int]) -> np.ndarray:
+    """``{tool: (H, W) bool}`` at the stored size → ``(h, w, 2)`` float32: the share of each
+    work-size pixel's area that the left and the right tool cover (area resampling)."""
     w, h = work_wh
-    out = np.zeros((h, w), np.uint8)
-    cover = np.zeros((2, h, w), np.float32)
+    cover = np.zeros((h, w, 2), np.float32)
     for k, tool in enumerate(("left", "right")):
         m = masks.get(tool)
         if m is not None and m.any():
-            cover[k] = cv2.resize(m.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+            cover[..., k] = cv2.resize(m.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+    return cover
+
+
+def soft_targets(cover: np.ndarray) -> np.ndarray:
+    """``(h, w, 2)`` tool coverage → ``(3, h, w)`` float32 class probabilities (background,
+    left, right) summing to one: where both tools claim more than the whole pixel, their
+    shares are scaled down to fill it."""
+    total = cover.sum(axis=2, keepdims=True)
+    tools = cover / np.maximum(total, 1.0)
+    return np.concatenate([1.0 - tools.sum(axis=2, keepdims=True), tools], axis=2).transpose(2, 0, 1)
+
+
+def label_map(masks: dict[str, np.ndarray | None], work_wh: tuple[int, int],
+              cover: np.ndarray | None = None) -> np.ndarray:
+    """``{tool: (H, W) bool}`` at the stored size → ``(h, w)`` uint8 class map at ``work_wh``.
+
+    0 background, 1 left, 2 right; a pixel is a tool where at least half of its area is
+    (:func:`coverage`, then thresholded). Where both tools claim a pixel, the one with more
+    coverage wins. ``cover``: the :func:`coverage` already computed.
+    """
+    w, h = work_wh
+    out = np.zeros((h, w), np.uint8)
+    cover = (coverage(masks, work_wh) if cover is None else cover).transpose(2, 0, 1)
     best = cover.argmax(0)
     on = cover.max(0) >= 0.5
     out[on] = best[on].astype(np.uint8) + 1

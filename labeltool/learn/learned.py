@@ -19,6 +19,7 @@ from labeltool.learn.checkpoint import checkpoint_bytes
 from labeltool.learn.features import (
     background_difference,
     background_indices,
+    coverage,
     label_map,
     loss_weights,
     median_background,
@@ -27,6 +28,7 @@ from labeltool.learn.features import (
 )
 from labeltool.learn.predict import Segmenter
 from labeltool.learn.refine import learn_tip_offset, tip_offset_of
+from labeltool.learn.tips import tip_heatmaps
 from labeltool.learn.train import TrainConfig, TrainFrame, train_net
 from labeltool.learn.validation import score_predictions
 from labeltool.propose.tips import DEFAULT_TIP_RULE, REFERENCE_WIDTH
@@ -58,14 +60,16 @@ def train_frames(data, cfg: TrainConfig, backgrounds: dict[str, np.ndarray]) -> 
         work = to_work(data.images[fid], cfg.work_wh)
         masks = {t: (None if f.labels[t].is_empty else f.labels[t].mask) for t in TOOLS}
         bg = background_difference(work, backgrounds[f.video]) if cfg.background else None
-        labels = label_map(masks, cfg.work_wh)
+        cover = coverage(masks, cfg.work_wh)
+        labels = label_map(masks, cfg.work_wh, cover)
         size_wh = (data.images[fid].shape[1], data.images[fid].shape[0])
         tips = [work_xy(r.tip_xy, size_wh, cfg.work_wh) if r.visible and r.tip_xy is not None and not r.is_empty
-                else None for r in f.labels.values()]
+                else None for r in (f.labels[t] for t in TOOLS)]
         weight = loss_weights(labels, tips, tool_weight=cfg.tool_weight, tip_weight=cfg.tip_weight,
                               tip_radius_px=cfg.tip_radius_px)
+        tipmap = tip_heatmaps(tips, cfg.work_wh) if cfg.tip_head else None
         out.append(TrainFrame(rgb=work, labels=labels, background=bg, weight=weight, video=f.video,
-                              frame_index=f.frame_index))
+                              frame_index=f.frame_index, cover=cover if cfg.soft_labels else None, tipmap=tipmap))
     return out
 
 
@@ -115,7 +119,8 @@ def train_learned(data, options, store: Store) -> tuple[bytes, dict[str, Any], d
     finally:
         bar.close()
     segmenter = Segmenter(net, work_wh=cfg.work_wh, background=cfg.background, size_wh=data.size_wh)
-    offset = learned_tip_offset(segmenter, data, backgrounds)
+    # the tip head learns the residents' tips itself; the offset corrects the mask rule's
+    offset = (0.0, 0.0) if net.config.tips else learned_tip_offset(segmenter, data, backgrounds)
     segmenter.tip_offset = offset
     validation = score_predictions({
         "seen": predictions(segmenter, data, data.split.held_out, backgrounds),

@@ -11,10 +11,10 @@ with dilated convolutions at the bottom (a receptive field of most of the frame,
 left/right decision needs), and a decoder that upsamples (nearest neighbour: the 3x3
 convolution after it smooths, and its backward pass costs a fraction of bilinear's on a CPU)
 and merges the skip connection of each level. The head predicts the three class logits plus
-``full_res`` refinement features at half resolution; they are upsampled bilinearly and a
-1x1 convolution adds a correction from a thin full-resolution branch (one 3x3 convolution of
-the input), so jaws a few pixels wide keep their outline without any wide feature map at the
-input resolution. About 60k parameters; a 320x240 frame costs about 15 ms on one core.
+``full_res`` refinement features at half resolution (and, with ``tips``, two tip heatmap
+logits); they are upsampled bilinearly and a 1x1 convolution adds a correction from a thin
+full-resolution branch (one 3x3 convolution of the input), so jaws a few pixels wide keep
+their outline and tips their place without any wide feature map at the input resolution. About 60k parameters; a 320x240 frame costs about 15 ms on one core.
 Training and inference run in ``channels_last`` memory order (15-25 % faster on a CPU).
 """
 
@@ -37,6 +37,7 @@ class NetConfig:
     in_channels: int = 5            # RGB + x, y (+ 1 with the background channel)
     widths: tuple[int, int, int, int] = (16, 32, 64, 96)
     full_res: int = 8               # channels of the full-resolution edge branch (0: none)
+    tips: int = 0                   # tip heatmap channels (2: left, right; 0: tips from the masks)
 
     def to_dict(self) -> dict:
         return {**asdict(self), "widths": list(self.widths)}
@@ -44,7 +45,7 @@ class NetConfig:
     @classmethod
     def from_dict(cls, d: dict) -> NetConfig:
         return cls(in_channels=int(d["in_channels"]), widths=tuple(int(w) for w in d["widths"]),
-                   full_res=int(d.get("full_res", 0)))
+                   full_res=int(d.get("full_res", 0)), tips=int(d.get("tips", 0)))
 
 
 def _conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -61,7 +62,9 @@ def _sep(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequenti
 
 
 class ToolNet(nn.Module):
-    """Encoder-decoder segmenter: ``forward(x) -> logits`` at the input size."""
+    """Encoder-decoder segmenter: ``forward(x) -> logits`` at the input size: the three class
+    logits, then ``config.tips`` tip heatmap logits (left, right; a spatial softmax over each
+    is where that tool's tip is, see :mod:`labeltool.learn.tips`)."""
 
     def __init__(self, config: NetConfig = NetConfig()) -> None:
         super().__init__()
@@ -74,10 +77,11 @@ class ToolNet(nn.Module):
         self.dec3 = _sep(w3 + w2, w2)
         self.dec2 = _sep(w2 + w1, w1)
         self.dec1 = _sep(w1 + w0, w0)
-        self.head = nn.Conv2d(w0, N_CLASSES + config.full_res, 1)
-        if config.full_res:  # thin parts (jaws) need the input resolution, not half of it
+        out = N_CLASSES + config.tips
+        self.head = nn.Conv2d(w0, out + config.full_res, 1)
+        if config.full_res:  # thin parts (jaws) and tips need the input resolution, not half of it
             self.full = nn.Sequential(nn.Conv2d(config.in_channels, config.full_res, 3, 1, 1), nn.ReLU(inplace=True))
-            self.fuse = nn.Conv2d(2 * config.full_res + N_CLASSES, N_CLASSES, 1)
+            self.fuse = nn.Conv2d(2 * config.full_res + out, out, 1)
 
     @staticmethod
     def _up(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
@@ -93,8 +97,8 @@ class ToolNet(nn.Module):
         a = self.dec1(torch.cat([self._up(b, a), a], 1))
         h = F.interpolate(self.head(a), size=x.shape[-2:], mode="bilinear", align_corners=False)
         if not self.config.full_res:
-            return h
-        return h[:, :N_CLASSES] + self.fuse(torch.cat([h, self.full(x)], 1))
+            return h[:, :N_CLASSES + self.config.tips]
+        return h[:, :N_CLASSES + self.config.tips] + self.fuse(torch.cat([h, self.full(x)], 1))
 
 
 def fused_for_inference(net: ToolNet) -> ToolNet:

@@ -20,9 +20,13 @@ per-tool masks at the stored size, tips and scores:
   absence scores high); the sampler's ``--rank uncertainty`` reads ``1 - score`` together
   with the disagreement with the previous frame that every proposer flags (``iou_prev``,
   ``tip_jump_px``; :func:`labeltool.sample.strata.frame_difficulty`);
-- **tip**: :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's
-  lengths scale with the width), mapped to stored
-  pixels, then moved by the model's learned ``tip_offset`` along and across the tool's axis
+- **tip**: with a tip head (models trained since issue 15's second round), the tool's
+  heatmap decoded near its own work-size mask and near the mask rule's tip
+  (:func:`labeltool.learn.tips.decode_tip`) and mapped to stored pixels; without one (older
+  checkpoints),
+  :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's lengths
+  scale with the width), mapped to stored pixels, then moved by the model's learned
+  ``tip_offset`` along and across the tool's axis
   (:func:`~labeltool.learn.refine.apply_tip_offset`; learned at training from the curated tips,
   :func:`labeltool.learn.learned.learned_tip_offset`).
 
@@ -38,7 +42,7 @@ import cv2
 import numpy as np
 
 from labeltool.learn.features import background_difference, input_array, to_work
-from labeltool.learn.net import CLASS_OF_TOOL, ToolNet, fused_for_inference
+from labeltool.learn.net import CLASS_OF_TOOL, N_CLASSES, ToolNet, fused_for_inference
 from labeltool.learn.refine import (
     GUIDED_EPS,
     GUIDED_RADIUS_PX,
@@ -46,6 +50,7 @@ from labeltool.learn.refine import (
     flip_average,
     guided_upsample,
 )
+from labeltool.learn.tips import decode_tip
 from labeltool.propose.tips import DEFAULT_TIP_RULE, mask_to_tip_xy
 
 MIN_AREA_FRAC = 0.0008  # 0.08 % of the frame (245 px at 640x480)
@@ -103,8 +108,9 @@ class Segmenter:
         self.guided_eps = GUIDED_EPS
         self.tip_offset = (float(tip_offset[0]), float(tip_offset[1]))
 
-    def probabilities(self, rgb: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
-        """``(3, h, w)`` float32 class probabilities at the work size for one stored-size frame."""
+    def outputs(self, rgb: np.ndarray, background: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(3, h, w)`` float32 class probabilities at the work size for one stored-size frame, and
+        the ``(2, h, w)`` left/right tip heatmap logits (``None`` for a model without a tip head)."""
         import torch
 
         work = to_work(rgb, self.work_wh)
@@ -123,19 +129,28 @@ class Segmenter:
             x = x[None]
         x = torch.from_numpy(x).contiguous(memory_format=torch.channels_last)
         with torch.inference_mode():
-            prob = self.net(x).softmax(1).numpy()
-        return flip_average(prob[0], prob[1]) if self.flip else prob[0]
+            out = self.net(x)
+            prob = out[:, :N_CLASSES].softmax(1).numpy()
+            tips = out[:, N_CLASSES:].numpy() if out.shape[1] > N_CLASSES else None
+        if not self.flip:
+            return prob[0], None if tips is None else tips[0]
+        return flip_average(prob[0], prob[1]), None if tips is None else 0.5 * (tips[0] + tips[1][[1, 0], :, ::-1])
+
+    def probabilities(self, rgb: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
+        """``(3, h, w)`` float32 class probabilities at the work size for one stored-size frame."""
+        return self.outputs(rgb, background)[0]
 
     def predict(self, rgb: np.ndarray, background: np.ndarray | None = None) -> dict[str, ToolPrediction]:
         """Per tool: mask at the stored size, tip, score (see the module docstring)."""
         h, w = rgb.shape[:2]
-        prob = self.probabilities(rgb, background)
-        return self.from_probabilities(prob, (h, w), rgb=rgb)
+        prob, tips = self.outputs(rgb, background)
+        return self.from_probabilities(prob, (h, w), rgb=rgb, tip_logits=tips)
 
-    def from_probabilities(self, prob: np.ndarray, size_hw: tuple[int, int],
-                           rgb: np.ndarray | None = None) -> dict[str, ToolPrediction]:
+    def from_probabilities(self, prob: np.ndarray, size_hw: tuple[int, int], rgb: np.ndarray | None = None,
+                           tip_logits: np.ndarray | None = None) -> dict[str, ToolPrediction]:
         """Masks, tips and scores at ``size_hw`` from ``(3, h, w)`` work-size probabilities
-        (with the stored-size frame ``rgb``: guided by its edges, :func:`guided_upsample`)."""
+        (with the stored-size frame ``rgb``: guided by its edges, :func:`guided_upsample`; with
+        ``(2, h, w)`` ``tip_logits``: the tips from the tip head, :func:`decode_tip`)."""
         h, w = size_hw
         ph, pw = prob.shape[1:]
         if rgb is not None and self.guided_radius_px > 0:
@@ -158,9 +173,11 @@ class Segmenter:
                 small = cv2.resize(mask.astype(np.uint8), (pw, ph)) > 0
             score = float(prob[cls][small].mean()) * min(1.0, area / (4.0 * min_area))
             tip = mask_to_tip_xy(small, tool, self.tip_rule)
+            if tip_logits is not None:
+                tip = decode_tip(tip_logits[cls - 1], small, around_xy=tip)
             if tip is not None:  # pixel centres: full = (small + 0.5) * scale - 0.5
                 tip = ((tip[0] + 0.5) * w / pw - 0.5, (tip[1] + 0.5) * h / ph - 0.5)
-            if tip is not None:
+            if tip is not None and tip_logits is None:
                 tip = apply_tip_offset(mask, tool, tip, self.tip_offset)
             out[tool] = ToolPrediction(mask=mask, tip_xy=tip, score=round(score, 4))
         return out
