@@ -33,7 +33,10 @@ with the brush model (:mod:`bench.effort_sim`) then covers every condition on
 :data:`SIM_RUN` frames of :data:`SIM_VIDEOS` videos (the learned condition trains a model:
 minutes). Environment: ``BENCH_EFFORT_SEED``, ``BENCH_EFFORT_VIDEOS``, ``BENCH_EFFORT_RUN``,
 ``BENCH_EFFORT_CONDITIONS`` (through the page; empty: none), ``BENCH_EFFORT_SIM_VIDEOS``,
-``BENCH_EFFORT_SIM_RUN``, ``BENCH_EFFORT_SIM_CONDITIONS``, ``BENCH_EFFORT_VERBOSE=1``.
+``BENCH_EFFORT_SIM_RUN``, ``BENCH_EFFORT_SIM_CONDITIONS``, ``BENCH_EFFORT_VERBOSE=1``,
+``BENCH_EFFORT_TRAIN_SEEDS`` (simulated ``learned``: one model per seed, figures pooled over
+their frames; one model is one draw, and two draws of the same settings differed by two
+actions a frame).
 """
 
 from __future__ import annotations
@@ -65,6 +68,9 @@ ALL_CONDITIONS = ("scratch", "classical", "propagation", "learned")
 CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_CONDITIONS", "classical").split(",") if c)
 SIM_CONDITIONS = tuple(c for c in os.environ.get("BENCH_EFFORT_SIM_CONDITIONS", ",".join(ALL_CONDITIONS)).split(",")
                        if c)
+# the learned condition trains one model per seed here (a model is one draw: two draws of the same
+# settings differed by two actions a frame); figures of several draws are pooled over their frames
+TRAIN_SEEDS = tuple(int(x) for x in os.environ.get("BENCH_EFFORT_TRAIN_SEEDS", "0").split(",") if x)
 RESIDENT, PASSWORD = "resi", "resident-password-1"
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts" / "bench"
 TOOLS = ("left", "right")
@@ -127,11 +133,12 @@ def _curate_truth(store, data: Path, skip: set[int]) -> None:
     store.write(write)
 
 
-def prepare(condition: str, base: Path, data: Path, tmp: Path, run_len: int) -> Path:
-    """A copy of the base store with the condition's proposals; returns its path."""
+def prepare(condition: str, base: Path, data: Path, tmp: Path, run_len: int, train_seed: int = 0) -> Path:
+    """A copy of the base store with the condition's proposals (``learned``: a model trained
+    with ``train_seed``); returns its path."""
     from labeltool.store import Store
 
-    db = tmp / f"{condition}.db"
+    db = tmp / f"{condition}-{train_seed}.db"
     shutil.copy(base, db)
     store = Store.open(f"sqlite:///{db}")
     try:
@@ -141,7 +148,7 @@ def prepare(condition: str, base: Path, data: Path, tmp: Path, run_len: int) -> 
             from labeltool.learn import TrainOptions, train_model
 
             _curate_truth(store, data, set(range(FIRST, FIRST + run_len)))
-            info = train_model(store, TrainOptions(kind="learned", name="bench-learned")).model
+            info = train_model(store, TrainOptions(kind="learned", name="bench-learned", seed=train_seed)).model
             _propose(store, "learned", model=info.id, store=store)
         elif condition != "scratch":
             raise ValueError(f"unknown condition {condition!r}; choose from {', '.join(ALL_CONDITIONS)}")
@@ -331,10 +338,17 @@ def simulate() -> list[dict]:
         base, data = build_base(tmp, SIM_VIDEOS)
         out = []
         for condition in SIM_CONDITIONS:
+            pooled: list[FrameEffort] = []
+            seeds = TRAIN_SEEDS if condition == "learned" else (0,)
             t0 = time.perf_counter()
-            db = prepare(condition, base, data, tmp, SIM_RUN)
-            frames = simulate_condition(condition, db, data, SIM_RUN)
-            out.append({**summarise(condition, frames, 0.0), "page_s_per_frame": None,
+            for seed in seeds:
+                db = prepare(condition, base, data, tmp, SIM_RUN, seed)
+                frames = simulate_condition(condition, db, data, SIM_RUN)
+                pooled += frames
+                if len(seeds) > 1:
+                    print(f"  {condition} train seed {seed}: {summarise(condition, frames, 0.0)}", file=sys.stderr, flush=True)
+            name = condition if len(seeds) == 1 else f"{condition} ({len(seeds)} models)"
+            out.append({**summarise(name, pooled, 0.0), "page_s_per_frame": None,
                         "seconds": time.perf_counter() - t0})
             print(f"  {out[-1]}", file=sys.stderr, flush=True)
         return out

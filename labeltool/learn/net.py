@@ -14,7 +14,8 @@ and merges the skip connection of each level. The head predicts the three class 
 ``full_res`` refinement features at half resolution (and, with ``tips``, two tip heatmap
 logits); they are upsampled bilinearly and a 1x1 convolution adds a correction from a thin
 full-resolution branch (one 3x3 convolution of the input), so jaws a few pixels wide keep
-their outline and tips their place without any wide feature map at the input resolution. About 60k parameters; a 320x240 frame costs about 15 ms on one core.
+their outline and tips their place without any wide feature map at the input resolution.
+About 60k parameters; a 320x240 frame costs about 15 ms on one core.
 Training and inference run in ``channels_last`` memory order (15-25 % faster on a CPU).
 """
 
