@@ -20,13 +20,12 @@ per-tool masks at the stored size, tips and scores:
   absence scores high); the sampler's ``--rank uncertainty`` reads ``1 - score`` together
   with the disagreement with the previous frame that every proposer flags (``iou_prev``,
   ``tip_jump_px``; :func:`labeltool.sample.strata.frame_difficulty`);
-- **tip**: with a tip head (models trained since issue 15's second round), the tool's
-  heatmap decoded near its own work-size mask and near the mask rule's tip
-  (:func:`labeltool.learn.tips.decode_tip`) and mapped to stored pixels; without one (older
-  checkpoints),
-  :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the rule's lengths
-  scale with the width), mapped to stored pixels, then moved by the model's learned
-  ``tip_offset`` along and across the tool's axis
+- **tip**: with a tip head (models trained since issue 15's third round), the tool's heatmap
+  decoded near its own work-size mask and near the mask rule's tip
+  (:func:`labeltool.learn.tips.decode_tip`), mapped to stored pixels; without one (older
+  checkpoints), :func:`labeltool.propose.tips.mask_to_tip_xy` on the work-size mask (the
+  rule's lengths scale with the width), mapped to stored pixels, then moved by the model's
+  learned ``tip_offset`` along and across the tool's axis
   (:func:`~labeltool.learn.refine.apply_tip_offset`; learned at training from the curated tips,
   :func:`labeltool.learn.learned.learned_tip_offset`).
 

@@ -73,17 +73,16 @@ def decode_tip(logits: np.ndarray, mask_work: np.ndarray, near_px: int = NEAR_MA
     ``search_px`` of it (``None`` when the mask is empty)."""
     if not mask_work.any():
         return None
+    h, w = logits.shape
     k = 2 * near_px + 1
     near = cv2.dilate(mask_work.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
     if around_xy is not None:
-        h, w = logits.shape
         ys, xs = np.ogrid[:h, :w]
         near &= (xs - around_xy[0]) ** 2 + (ys - around_xy[1]) ** 2 <= search_px ** 2
         if not near.any():
             return float(around_xy[0]), float(around_xy[1])
     masked = np.where(near, logits, -np.inf)
     y, x = np.unravel_index(int(np.argmax(masked)), masked.shape)
-    h, w = logits.shape
     y0, y1, x0, x1 = max(y - WINDOW, 0), min(y + WINDOW + 1, h), max(x - WINDOW, 0), min(x + WINDOW + 1, w)
     win = masked[y0:y1, x0:x1].astype(np.float64)
     weight = np.exp(win - win.max())

@@ -96,13 +96,19 @@ def _outline_point(rng: np.random.Generator, labels: np.ndarray) -> tuple[float,
     return float(xs[j] + 1), float(ys[j] + 1)
 
 
+def _targets(frames: Sequence[TrainFrame], cfg: TrainConfig) -> tuple[bool, bool]:
+    """``(soft, tips)``: whether this run trains on soft targets and a tip head (asked for in
+    ``cfg`` and carried by every frame)."""
+    return (cfg.soft_labels and all(f.cover is not None for f in frames),
+            cfg.tip_head and all(f.tipmap is not None for f in frames))
+
+
 def _batch(rng: np.random.Generator, frames: Sequence[TrainFrame], cfg: TrainConfig, aug: AugmentConfig):
     import torch
 
     xs, ys, ws, ts = [], [], [], []
     pos = position_channels(cfg.work_wh)
-    soft = cfg.soft_labels and all(f.cover is not None for f in frames)
-    tips = cfg.tip_head and all(f.tipmap is not None for f in frames)
+    soft, tips = _targets(frames, cfg)
     for i in rng.integers(0, len(frames), size=cfg.batch_size):
         f = frames[int(i)]
         focus = _outline_point(rng, f.labels) if cfg.focus_p > 0 and rng.random() < cfg.focus_p else None
@@ -163,7 +169,7 @@ def train_net(
         rng = np.random.default_rng(cfg.seed)
         from labeltool.learn.features import in_channels
 
-        tips = 2 if cfg.tip_head and all(f.tipmap is not None for f in frames) else 0
+        tips = 2 if _targets(frames, cfg)[1] else 0
         net = ToolNet(NetConfig(in_channels=in_channels(cfg.background), widths=cfg.widths, full_res=cfg.full_res,
                                 tips=tips))
         net = net.to(memory_format=torch.channels_last).train()

@@ -101,10 +101,9 @@ def test_a_trained_tip_head_finds_the_tip_and_survives_the_checkpoint():
     frames = _frames()
     cfg = TrainConfig(steps=120, batch_size=4, crop_wh=(128, 96), work_wh=(128, 96), widths=(8, 16, 16, 16),
                       full_res=4, lr=1e-2, seed=0)
-    from labeltool.learn.augment import AugmentConfig as A
-
-    net, _ = train_net(frames, cfg, augment_cfg=A(flip=0.0, rotate_deg=0.0, scale=(1.0, 1.0), shift_frac=0.0,
-                                                  jpeg_p=0.0, noise_p=0.0, blur_p=0.0))
+    still = AugmentConfig(flip=0.0, rotate_deg=0.0, scale=(1.0, 1.0), shift_frac=0.0, jpeg_p=0.0, noise_p=0.0,
+                          blur_p=0.0)
+    net, _ = train_net(frames, cfg, augment_cfg=still)
     assert net.config.tips == 2
     seg = load_segmenter(checkpoint_bytes(net, work_wh=(128, 96), background=False, size_wh=(128, 96)))
     f = frames[1]
